@@ -1,0 +1,34 @@
+# The two commands of the README: `make run` and `make test`.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test test-slow lint bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+## Solve the default problem; results and plots under results/.
+run: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/pmplan solve problems/paper_min_force.toml --out results/paper_min_force --force
+
+## The whole test suite (lint included).
+test: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+
+## The longer checks, marked `slow`.
+test-slow: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m slow
+
+bench: $(STAMP)
+	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
+
+clean:
+	rm -rf $(VENV) results .pytest_cache

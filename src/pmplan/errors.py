@@ -1,0 +1,51 @@
+"""The project's own exceptions: every error a user can cause names what caused it."""
+
+from __future__ import annotations
+
+
+class PmplanError(Exception):
+    """Base class of every error pmplan raises on purpose."""
+
+
+class ConfigError(PmplanError, ValueError):
+    """A robot or problem file is malformed: names the file, the key and the value."""
+
+    def __init__(self, path: object, key: str, value: object, reason: str):
+        self.path = str(path)
+        self.key = key
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{self.path}: key '{key}' = {value!r}: {reason}")
+
+
+class PoseError(PmplanError, ValueError):
+    """A pose is unreachable or singular: names the pose (z [m], theta [rad], phi [rad])."""
+
+    def __init__(self, eta: object, reason: str):
+        self.eta = eta
+        self.reason = reason
+        super().__init__(f"pose eta = (z, theta, phi) = {_fmt_eta(eta)}: {reason}")
+
+
+class UnreachablePoseError(PoseError):
+    """A pose outside the reachable set (a root argument of the inverse kinematics < 0)."""
+
+
+class SingularPoseError(PoseError):
+    """A pose where dq/deta is singular (the actuators cannot control the platform)."""
+
+
+class SolveError(PmplanError, RuntimeError):
+    """An optimal-control or retiming solve failed, or its verification did not pass."""
+
+
+class VerificationError(SolveError):
+    """A solution re-evaluated on the dense grid violates a limit or its tolerance."""
+
+
+def _fmt_eta(eta: object) -> str:
+    try:
+        z, th, ph = (float(v) for v in eta)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        return repr(eta)
+    return f"({z:.6g} m, {th:.6g} rad, {ph:.6g} rad)"

@@ -1,0 +1,15 @@
+"""Plots (PNG). The only package of pmplan that imports matplotlib.
+
+Plots show mm and degrees; the data behind them stay in SI units.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+
+from .common import save_figure  # noqa: E402
+from .forces import plot_forces  # noqa: E402
+
+__all__ = ["plot_forces", "save_figure"]

@@ -46,7 +46,7 @@ from .dynamics import (
 from .dynamics import (
     dot as time_derivative,
 )
-from .errors import SingularPoseError, UnreachablePoseError
+from .errors import ConfigError, PoseError, SingularPoseError, UnreachablePoseError
 from .kinematics import BODY_NAMES, POINT_NAMES, angular_velocity_jacobian, closed_form_pose
 from .params import RobotParams, load_robot_params
 
@@ -123,8 +123,27 @@ class Robot:
 
     @classmethod
     def from_file(cls, path: str | Path) -> Robot:
-        """Load and validate a robot file (ConfigError on bad input), build its model."""
-        return cls(load_robot_params(path))
+        """Load and validate a robot file (ConfigError on bad input), build its model.
+
+        Besides the checks of ``load_robot_params``, the geometry must reach the
+        workspace centre: otherwise ConfigError names the file, key 'geometry'
+        and the lengths l1..l4 [m].
+        """
+        robot = cls(load_robot_params(path))
+        centre = robot.params.workspace.centre
+        try:
+            robot.check_poses(centre)
+        except PoseError as exc:
+            g = robot.params.geometry
+            raise ConfigError(
+                path,
+                "geometry",
+                {"l1": g.l1, "l2": g.l2, "l3": g.l3, "l4": g.l4},
+                "no reachable pose: the workspace centre (z, theta, phi) = "
+                f"({centre[0]:.6g} m, {centre[1]:.6g} rad, {centre[2]:.6g} rad) is "
+                f"{exc.reason}",
+            ) from None
+        return robot
 
     def __repr__(self) -> str:
         return f"Robot({self.params.name!r}, from {self.params.source!r})"

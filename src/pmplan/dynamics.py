@@ -119,7 +119,7 @@ def noc_matrices(terms: dict, eta: ca.SX, eta_d: ca.SX, g: float) -> dict[str, c
     (w_CS: actuator wrenches about each slider's mass centre, per unit force).
     """
     rows_T, M_blocks, W_blocks, G_rows, w_rows = [], [], [], [], []
-    for i, (name, b) in enumerate(terms.items()):
+    for name, b in terms.items():
         rows_T.append(ca.vertcat(b.J_v, b.J_w))
         M_blocks.append(ca.diagcat(b.mass * ca.SX.eye(3), b.inertia))
         omega = b.J_w @ eta_d

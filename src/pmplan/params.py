@@ -243,7 +243,9 @@ def load_robot_params(path: str | Path, data: dict | None = None) -> RobotParams
             )
     bodies = {
         "slider": Body(sec["slider"]["mass"], sec["slider"]["com"], sec["slider"]["inertia"]),
-        "link12": Body(sec["link12"]["mass"], sec["link12"]["com_from_a"], sec["link12"]["inertia"]),
+        "link12": Body(
+            sec["link12"]["mass"], sec["link12"]["com_from_a"], sec["link12"]["inertia"]
+        ),
         "link3": Body(sec["link3"]["mass"], sec["link3"]["com_from_a"], sec["link3"]["inertia"]),
         "platform": Body(sec["platform"]["mass"], 0.0, sec["platform"]["inertia"]),
     }

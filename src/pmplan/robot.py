@@ -170,10 +170,7 @@ class Robot:
 
         t = ca.horzcat(*[ca.vertcat(b.J_v @ eta_d, b.J_w @ eta_d) for b in terms.values()])
         t_d = ca.horzcat(
-            *[
-                ca.vertcat(b.J_v @ eta_dd + b.a0, b.J_w @ eta_dd + b.alpha0)
-                for b in terms.values()
-            ]
+            *[ca.vertcat(b.J_v @ eta_dd + b.a0, b.J_w @ eta_dd + b.alpha0) for b in terms.values()]
         )
         grav = ca.DM([0.0, 0.0, -p.g])
         kinetic = 0.5 * ca.dot(eta_d, M_eta @ eta_d)
@@ -325,7 +322,9 @@ class Robot:
     def kinematic_maps(self, eta, eta_d) -> KinematicMaps:
         """K_p, J_q, J_w1..3 and their time derivatives at one state."""
         self.check_poses(eta)
-        out = [np.asarray(v) for v in self.fn.maps(np.asarray(eta, float), np.asarray(eta_d, float))]
+        out = [
+            np.asarray(v) for v in self.fn.maps(np.asarray(eta, float), np.asarray(eta_d, float))
+        ]
         return KinematicMaps(
             K_p=out[0],
             J_q=out[1],

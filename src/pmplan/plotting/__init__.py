@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg", force=False)
 
 from .common import save_figure  # noqa: E402
+from .dme import plot_dme_global, plot_dme_maps  # noqa: E402
 from .forces import plot_forces  # noqa: E402
 
-__all__ = ["plot_forces", "save_figure"]
+__all__ = ["plot_dme_global", "plot_dme_maps", "plot_forces", "save_figure"]

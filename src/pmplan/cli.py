@@ -14,7 +14,7 @@ import warnings
 from .errors import ConfigError, PmplanError, PoseError
 
 #: Subcommand modules; each defines ``register(subparsers)`` setting ``func``.
-COMMANDS = ("forces",)
+COMMANDS = ("forces", "dme", "retime")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -38,6 +38,7 @@ Functions (``dme_functions(robot)``, built once per robot and cached):
 
 from __future__ import annotations
 
+import csv
 import math
 import os
 import time
@@ -55,6 +56,7 @@ from .robot import SINGULAR_RCOND, Robot
 __all__ = [
     "DmeEllipsoids",
     "DmeMap",
+    "STATUS_BEYOND_SINGULARITY",
     "STATUS_OK",
     "STATUS_SINGULAR",
     "STATUS_UNREACHABLE",
@@ -70,7 +72,16 @@ __all__ = [
 STATUS_OK = 0
 STATUS_UNREACHABLE = 1
 STATUS_SINGULAR = 2
-STATUS_NAMES = {STATUS_OK: "ok", STATUS_UNREACHABLE: "unreachable", STATUS_SINGULAR: "singular"}
+#: det J_q has the other sign than at the reference pose (the workspace centre): the
+#: point is separated from it by a parallel singularity (det J_q = 0) and cannot be
+#: reached from it by a controlled motion; its indices belong to another aspect.
+STATUS_BEYOND_SINGULARITY = 3
+STATUS_NAMES = {
+    STATUS_OK: "ok",
+    STATUS_UNREACHABLE: "unreachable",
+    STATUS_SINGULAR: "singular",
+    STATUS_BEYOND_SINGULARITY: "beyond_singularity",
+}
 
 #: A root argument below this fraction of l3^2 (l4^2) counts as singular (as Robot.check_poses).
 ROOT_SINGULAR_FRACTION = 1e-10
@@ -282,7 +293,8 @@ class DmeMap:
     z (nz,) [m], theta (nt,) [rad], phi (np,) [rad]: the grid axes.
     w_T, w_R: (nz, nt, np) masked arrays [-]; masked where status != STATUS_OK (the
     data underneath are 0 there and carry no meaning; never NaN).
-    status (nz, nt, np) int8: STATUS_OK 0, STATUS_UNREACHABLE 1, STATUS_SINGULAR 2.
+    status (nz, nt, np) int8: STATUS_OK 0, STATUS_UNREACHABLE 1, STATUS_SINGULAR 2,
+    STATUS_BEYOND_SINGULARITY 3 (see evaluate_points).
     w_GT, w_GR (nz,) masked arrays [-]: means of w_T, w_R over the valid points of the
     (theta, phi) square at each height (trapezoidal weights: the integral of eq. 48 divided
     by the valid area); masked where no point of the square is valid.
@@ -325,13 +337,23 @@ def _mapped(robot: Robot, n: int, workers: int) -> ca.Function:
 
 
 def evaluate_points(
-    robot: Robot, eta: np.ndarray, chunk: int = 8192, workers: int | None = None
+    robot: Robot,
+    eta: np.ndarray,
+    chunk: int = 8192,
+    workers: int | None = None,
+    reference_eta=None,
 ) -> dict[str, np.ndarray]:
     """Batched DME at n poses, never raising for a bad pose.
 
-    eta (n, 3) [m, rad, rad]. Returns w_T, w_R (n,) (0 where status != 0), status (n,) int8,
-    sigma_T (n, 3), sigma_R (n, 2), rcond_Jq (n,). Evaluated in chunks of ``chunk`` points
-    through one mapped CasADi Function (``workers`` threads; default: the CPU count, max 8).
+    eta (n, 3) [m, rad, rad]. Returns w_T, w_R (n,) (0 where status != 0), status (n,) int8
+    (STATUS_*), sigma_T (n, 3), sigma_R (n, 2) (0 where status != 0), rcond_Jq (n,),
+    det_Jq (n,). A point is unreachable where a root argument of the inverse kinematics
+    is negative; singular where one is below ROOT_SINGULAR_FRACTION of l3^2 (l4^2), where
+    rcond_Jq < SINGULAR_RCOND (both as Robot.check_poses) or where an index is below
+    W_SINGULAR; beyond_singularity where det J_q has the other sign than at
+    ``reference_eta`` (default: the workspace centre). Evaluated in chunks of ``chunk``
+    points through one mapped CasADi Function (``workers`` threads; default: the CPU
+    count, at most 8).
     """
     pts = np.ascontiguousarray(np.asarray(eta, dtype=float).reshape(-1, 3))
     n = pts.shape[0]
@@ -351,7 +373,9 @@ def evaluate_points(
         for c, o in zip(cols, out, strict=True):
             a = np.asarray(o)
             c[s:e] = (a.T if a.shape[0] > 1 else a.ravel())[: e - s]
-    w_T, w_R, sig_T, sig_R, root_args, rcond, _det = cols
+    w_T, w_R, sig_T, sig_R, root_args, rcond, det = cols
+    ref = robot.params.workspace.centre if reference_eta is None else reference_eta
+    ref_sign = np.sign(float(dme_functions(robot).dme_indices(np.asarray(ref, float))[6]))
     g = robot.params.geometry
     scale = np.array([g.l3**2, g.l3**2, g.l4**2])
     finite = np.all(np.isfinite(pts), axis=1)
@@ -362,8 +386,12 @@ def evaluate_points(
         | ~(w_T > W_SINGULAR)
         | ~(w_R > W_SINGULAR)
     )
-    status = np.where(unreachable, STATUS_UNREACHABLE, np.where(singular, STATUS_SINGULAR, 0))
-    status = status.astype(np.int8)
+    beyond = ~(np.sign(det) == ref_sign)
+    status = np.select(
+        [unreachable, singular, beyond],
+        [STATUS_UNREACHABLE, STATUS_SINGULAR, STATUS_BEYOND_SINGULARITY],
+        STATUS_OK,
+    ).astype(np.int8)
     ok = status == STATUS_OK
     clean = {
         "w_T": np.where(ok, w_T, 0.0),
@@ -371,6 +399,7 @@ def evaluate_points(
         "sigma_T": np.where(ok[:, None], sig_T, 0.0),
         "sigma_R": np.where(ok[:, None], sig_R, 0.0),
         "rcond_Jq": np.where(np.isfinite(rcond), rcond, 0.0),
+        "det_Jq": np.where(np.isfinite(det), det, 0.0),
         "status": status,
     }
     return clean
@@ -397,6 +426,7 @@ def dme_map(
     nphi: int = 41,
     chunk: int = 8192,
     workers: int | None = None,
+    reference_eta=None,
 ) -> DmeMap:
     """DME indices over the grid z x theta x phi (default: the robot's workspace box).
 
@@ -415,7 +445,7 @@ def dme_map(
     Z, TH, PH = np.meshgrid(z, theta, phi, indexing="ij")
     t0 = time.perf_counter()
     res = evaluate_points(
-        robot, np.column_stack([Z.ravel(), TH.ravel(), PH.ravel()]), chunk, workers
+        robot, np.column_stack([Z.ravel(), TH.ravel(), PH.ravel()]), chunk, workers, reference_eta
     )
     seconds = time.perf_counter() - t0
     shape = Z.shape
@@ -462,10 +492,13 @@ NPZ_KEYS = (
 
 
 def save_dme_map(path, m: DmeMap) -> None:
-    """Write a DmeMap as NPZ: z (nz,) [m], theta (nt,), phi (np,) [rad]; w_T, w_R
-    (nz, nt, np) [-] (0 where status != 0: no value); status (nz, nt, np) int8
-    (0 ok, 1 unreachable, 2 singular); w_GT, w_GR (nz,) (0 where w_G_valid is False);
-    w_G_valid (nz,) bool; valid_fraction (nz,); robot (str)."""
+    """Write a DmeMap as NPZ.
+
+    Keys: z (nz,) [m], theta (nt,), phi (np,) [rad]; w_T, w_R (nz, nt, np) [-] (0 where
+    status != 0: no value); status (nz, nt, np) int8 (0 ok, 1 unreachable, 2 singular,
+    3 beyond a singularity); w_GT, w_GR (nz,) [-] (0 where w_G_valid is False);
+    w_G_valid (nz,) bool; valid_fraction (nz,) [-]; robot (str).
+    """
     np.savez_compressed(
         path,
         z=m.z,
@@ -502,17 +535,51 @@ def load_dme_map(path) -> DmeMap:
         )
 
 
-def map_table(m: DmeMap) -> dict[str, list]:
-    """Rows of the CSV: z, theta, phi, status (name), w_T, w_R ('' where not ok)."""
+def _write_rows(path, header: list[str], rows) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def write_map_csv(path, m: DmeMap) -> None:
+    """CSV of every grid point: z [m], theta, phi [rad], status (ok / unreachable /
+    singular / beyond_singularity), w_T, w_R [-] (empty cells where status is not ok)."""
     Z, TH, PH = np.meshgrid(m.z, m.theta, m.phi, indexing="ij")
     ok = (m.status == STATUS_OK).ravel()
-    wt = m.w_T.data.ravel()
-    wr = m.w_R.data.ravel()
-    return {
-        "z": Z.ravel().tolist(),
-        "theta": TH.ravel().tolist(),
-        "phi": PH.ravel().tolist(),
-        "status": [STATUS_NAMES[int(s)] for s in m.status.ravel()],
-        "w_T": [repr(float(v)) if k else "" for v, k in zip(wt, ok, strict=True)],
-        "w_R": [repr(float(v)) if k else "" for v, k in zip(wr, ok, strict=True)],
-    }
+
+    def cell(v, k):
+        return repr(float(v)) if k else ""
+
+    rows = (
+        (
+            repr(float(z)),
+            repr(float(t)),
+            repr(float(p)),
+            STATUS_NAMES[int(st)],
+            cell(a, k),
+            cell(b, k),
+        )
+        for z, t, p, st, a, b, k in zip(
+            Z.ravel(),
+            TH.ravel(),
+            PH.ravel(),
+            m.status.ravel(),
+            m.w_T.data.ravel(),
+            m.w_R.data.ravel(),
+            ok,
+            strict=True,
+        )
+    )
+    _write_rows(path, ["z", "theta", "phi", "status", "w_T", "w_R"], rows)
+
+
+def write_global_csv(path, m: DmeMap) -> None:
+    """CSV per height: z [m], w_GT, w_GR [-] (empty where no point of the square is valid),
+    valid_fraction [-] (valid share of the (theta, phi) square)."""
+    has = ~np.ma.getmaskarray(m.w_GT)
+    rows = (
+        (repr(float(z)), repr(float(a)) if k else "", repr(float(b)) if k else "", repr(float(v)))
+        for z, a, b, v, k in zip(m.z, m.w_GT.data, m.w_GR.data, m.valid_fraction, has, strict=True)
+    )
+    _write_rows(path, ["z", "w_GT", "w_GR", "valid_fraction"], rows)

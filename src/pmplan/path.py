@@ -40,7 +40,7 @@ def _metric(angle_length: float) -> np.ndarray:
     return np.array([1.0, angle_length, angle_length])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class GeometricPath:
     """A C2 piecewise-cubic path eta(s), s in [0, 1] (see the module docstring).
 
@@ -155,6 +155,12 @@ class GeometricPath:
         # Not-a-knot ends: C2 (C3 at the first and last interior knots), no end slopes needed.
         spline = CubicSpline(s, pts, axis=0, bc_type="not-a-knot")
         return cls(s, spline.c, label or "trajectory path (normalized arc length)")
+
+    def __repr__(self) -> str:
+        return (
+            f"GeometricPath({self.label!r}, {self.pieces} pieces, "
+            f"from {np.round(self.start, 6).tolist()} to {np.round(self.end, 6).tolist()})"
+        )
 
     # ------------------------------------------------------------- numerics
     @property

@@ -1,0 +1,269 @@
+"""Time-optimal retiming (pmplan.retime, TOPP-RA) against independent references.
+
+- the path coefficients a, b, c against the independent Lagrange formulation
+  (pmplan.reference) of the inverse dynamics;
+- forces (by the closed-form model and by Lagrange) and speeds on the dense
+  time grid within 1.001 x their limits;
+- the bang-bang property: away from the ends some limit is (nearly) active;
+- convergence in the gridpoints, towards the time-optimal duration found by a
+  different algorithm: numerical integration of the phase plane (forward at
+  maximum acceleration from s = 0, backward at maximum deceleration from s = 1,
+  meeting at the switch; valid here since one switch is optimal);
+- failures: an unreachable pose on the path, a force limit below the static load;
+- the ``pmplan retime`` command on the shipped problem file.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from pmplan import PoseError, Robot, SolveError
+from pmplan.params import PhysicalConsistencyWarning
+from pmplan.path import GeometricPath
+from pmplan.reference import lagrange_inverse_dynamics
+from pmplan.retime import RetimeLimits, path_coefficients, retime
+from pmplan.trajectory import PAPER_END, PAPER_START, paper_trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEM = ROOT / "problems" / "paper_path_time_optimal.toml"
+
+#: The issue's tolerance on limits over the dense time grid.
+LIMIT_RTOL = 1e-3
+#: Two exact formulations of the same forces (NOC closed form vs Lagrange), relative to f_max.
+TOL_EXACT = 1e-9
+#: "Nearly active": every dense sample away from the ends uses at least this much of a limit...
+NEARLY_ACTIVE = 0.9
+#: ...and all but SWITCH_SHARE of them at least 1 - BANG_RTOL (dips sit at switches).
+BANG_RTOL = 0.02
+SWITCH_SHARE = 0.01
+#: Share of the duration at each end excluded from the bang-bang check.
+END_SHARE = 0.02
+#: Duration with 800 gridpoints vs the phase-plane integration (measured: 0.25 %).
+TOL_CONVERGED = 5e-3
+F_MAX = 300.0
+
+
+@pytest.fixture(scope="module")
+def robot() -> Robot:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        return Robot.from_file(ROOT / "problems" / "robots" / "paper.toml")
+
+
+@pytest.fixture(scope="module")
+def line() -> GeometricPath:
+    return GeometricPath.line(PAPER_START, PAPER_END)
+
+
+@pytest.fixture(scope="module")
+def curve() -> GeometricPath:
+    return GeometricPath.from_waypoints(
+        [
+            [0.025, -0.15, -0.10],
+            [0.045, 0.05, -0.12],
+            [0.060, 0.10, 0.05],
+            [0.075, -0.05, 0.15],
+        ]
+    )
+
+
+@pytest.fixture(scope="module")
+def paper_result(robot, line):
+    return retime(robot, line, RetimeLimits(f_max=F_MAX), gridpoints=200)
+
+
+def test_path_coefficients_match_the_lagrange_inverse_dynamics(robot, curve):
+    """a s_dd + b s_d^2 + c = f(eta, eta_s s_d, eta_s s_dd + eta_ss s_d^2) by Lagrange."""
+    rng = np.random.default_rng(11)
+    s = rng.uniform(0, 1, 20)
+    s_d = rng.uniform(0.5, 20.0, 20)
+    s_dd = rng.uniform(-500.0, 500.0, 20)
+    eta, e_s, e_ss = curve.eta(s), curve.eta_s(s), curve.eta_ss(s)
+    a, b, c, q_s = (np.asarray(v).T for v in path_coefficients(robot)(eta.T, e_s.T, e_ss.T))
+    f = a * s_dd[:, None] + b * (s_d**2)[:, None] + c
+    lag = lagrange_inverse_dynamics(robot.params)
+    eta_d = e_s * s_d[:, None]
+    eta_dd = e_s * s_dd[:, None] + e_ss * (s_d**2)[:, None]
+    f_ref = np.asarray(lag(eta.T, eta_d.T, eta_dd.T)).T
+    scale = np.abs(f_ref).max()
+    np.testing.assert_allclose(
+        f, f_ref, atol=TOL_EXACT * scale, err_msg="a s_dd + b s_d^2 + c vs Lagrange forces"
+    )
+    np.testing.assert_allclose(
+        q_s * s_d[:, None],
+        robot.actuator_velocities(eta, eta_d),
+        atol=1e-12,
+        err_msg="q_s s_d vs J_q eta_d",
+    )
+
+
+def test_paper_path_forces_within_limits_on_the_dense_grid(robot, paper_result):
+    r = paper_result
+    tr = r.trajectory
+    assert r.status == "Ok"
+    assert 0.1 < r.duration < 0.5, f"duration {r.duration} s is implausible"
+    # The motion follows the path: eta(t) = path(s(t)).
+    np.testing.assert_allclose(
+        tr.eta, GeometricPath.line(PAPER_START, PAPER_END).eta(tr.extra["s"]), atol=1e-12
+    )
+    for name, fn in (
+        ("NOC closed form", robot.fn.inverse_dynamics),
+        ("Lagrange", lagrange_inverse_dynamics(robot.params)),
+    ):
+        f = np.asarray(fn(tr.eta.T, tr.eta_d.T, tr.eta_dd.T)).T
+        peak = np.abs(f).max()
+        assert peak <= F_MAX * (1 + LIMIT_RTOL) + TOL_EXACT * F_MAX, (
+            f"{name}: peak |f| = {peak:.6f} N exceeds 1.001 x {F_MAX} N"
+        )
+    assert r.max_usage <= 1 + LIMIT_RTOL
+
+
+@pytest.mark.parametrize(
+    "limits",
+    [
+        {"f_max": F_MAX, "q_d_max": 1.0},
+        {"f_max": [400.0, 350.0, 300.0], "q_d_max": [1.5, 0.6, 0.5], "eta_d_max": [0.5, 3.0, 3.0]},
+    ],
+    ids=["force+speed", "all-three"],
+)
+def test_speeds_and_forces_within_limits_on_a_curved_path(robot, curve, limits):
+    r = retime(robot, curve, limits, gridpoints=300)
+    tr = r.trajectory
+    lim = RetimeLimits.coerce(limits)
+    f = robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd)
+    q_d = robot.actuator_velocities(tr.eta, tr.eta_d)
+    checks = [("force", np.abs(f) / lim.f_max), ("actuator speed", np.abs(q_d) / lim.q_d_max)]
+    if lim.eta_d_max is not None:
+        checks.append(("eta_d", np.abs(tr.eta_d) / lim.eta_d_max))
+    for what, usage in checks:
+        assert usage.max() <= 1 + LIMIT_RTOL, f"{what}: {usage.max():.6f} x its limit"
+    speed_used = np.abs(q_d).max(axis=0) / lim.q_d_max
+    assert speed_used.max() > 1 - BANG_RTOL, "the speed limit never binds: a weak test case"
+
+
+def _bang_bang(r) -> tuple[float, float]:
+    t = r.trajectory.t
+    inner = (t > END_SHARE * r.duration) & (t < (1 - END_SHARE) * r.duration)
+    best = r.usage[inner].max(axis=1)
+    return float(best.min()), float(np.mean(best < 1 - BANG_RTOL))
+
+
+@pytest.mark.parametrize("case", ["paper-line", "curve-with-speed-limit"])
+def test_some_limit_is_active_at_every_instant(robot, line, curve, paper_result, case):
+    if case == "paper-line":
+        r = paper_result
+    else:
+        r = retime(robot, curve, {"f_max": F_MAX, "q_d_max": 1.0}, gridpoints=300)
+    lowest, share_off = _bang_bang(r)
+    assert lowest >= NEARLY_ACTIVE, f"{case}: at some instant the most used limit is at {lowest}"
+    assert share_off <= SWITCH_SHARE, (
+        f"{case}: {100 * share_off:.2f} % of instants have no limit within {BANG_RTOL} of active"
+    )
+
+
+def phase_plane_duration(robot: Robot, path: GeometricPath, f_max: float) -> float:
+    """Minimum time along path under |f_i| <= f_max, by phase-plane integration (one switch).
+
+    Backward from (s, s_d) = (1, 0) at the largest deceleration until the
+    velocity limit curve or s = 0; forward from (0, 0) at the largest
+    acceleration until it meets the backward curve. Not toppra, not a grid.
+    """
+    fn = path_coefficients(robot)
+
+    def u_range(s: float, x: float) -> tuple[float, float]:
+        a, b, c = (
+            np.asarray(v).ravel() for v in fn(path.eta(s), path.eta_s(s), path.eta_ss(s))[:3]
+        )
+        lo = (-f_max - b * x - c) / a
+        hi = (f_max - b * x - c) / a
+        return float(np.where(a > 0, lo, hi).max()), float(np.where(a > 0, hi, lo).min())
+
+    def backward(_tau, y):
+        return [-y[1], -u_range(y[0], y[1] ** 2)[0]]
+
+    def forward(_t, y):
+        return [y[1], u_range(y[0], y[1] ** 2)[1]]
+
+    def at_start(_tau, y):
+        return y[0]
+
+    def on_mvc(_tau, y):
+        lo, hi = u_range(y[0], y[1] ** 2)
+        return hi - lo
+
+    at_start.terminal = on_mvc.terminal = True
+    tol = {"rtol": 1e-10, "atol": 1e-12, "max_step": 1e-3}
+    rb = solve_ivp(
+        backward, [0, 10], [1.0, 0.0], dense_output=True, events=[at_start, on_mvc], **tol
+    )
+    tau = np.linspace(0.0, rb.t[-1], 20001)
+    s_b, sd_b = rb.sol(tau)
+    order = np.argsort(s_b)
+
+    def meets(_t, y):
+        return y[1] - np.interp(y[0], s_b[order], sd_b[order])
+
+    meets.terminal = True
+    meets.direction = 1
+    rf = solve_ivp(forward, [0, 10], [0.0, 0.0], events=meets, **tol)
+    assert rf.t_events[0].size == 1, "forward and backward curves do not meet"
+    s_switch = rf.y_events[0][0][0]
+    return float(rf.t_events[0][0] + np.interp(s_switch, s_b[order], tau[order]))
+
+
+def test_duration_converges_in_gridpoints_to_the_phase_plane_optimum(robot, line):
+    reference = phase_plane_duration(robot, line, F_MAX)
+    grids = (50, 100, 200, 400, 800)
+    T = np.array(
+        [retime(robot, line, {"f_max": F_MAX}, n, samples=201, check=False).duration for n in grids]
+    )
+    err = (T - reference) / reference
+    assert np.all(err > -1e-4), f"toppra beats the optimum: relative errors {err}"
+    assert np.all(np.diff(err) < 0), f"error does not fall with the gridpoints: {err}"
+    ratios = err[1:] / err[:-1]
+    assert np.all(ratios < 0.7), f"error does not halve per doubling (ratios {ratios})"
+    assert err[-1] < TOL_CONVERGED, f"800 gridpoints: {100 * err[-1]:.3f} % from {reference} s"
+
+
+def test_trajectory_path_gives_the_line_duration(robot, line, paper_result):
+    path = GeometricPath.from_trajectory(paper_trajectory(201), by="arclength")
+    r = retime(robot, path, {"f_max": F_MAX}, gridpoints=200)
+    assert abs(r.duration - paper_result.duration) < 1e-4 * paper_result.duration
+
+
+def test_unreachable_pose_on_the_path_is_a_pose_error(robot):
+    far = GeometricPath.from_waypoints([[0.03, 0.0, 0.0], [0.2, 0.0, 0.0], [0.05, 0.1, 0.0]])
+    with pytest.raises(PoseError, match=r"unreachable|singular"):
+        retime(robot, far, {"f_max": F_MAX})
+
+
+def test_force_limit_below_the_static_load_is_a_clear_solve_error(robot, line):
+    static = np.abs(robot.static_forces(line.eta(np.linspace(0, 1, 51)))).max()
+    with pytest.raises(SolveError, match="static load") as info:
+        retime(robot, line, {"f_max": 0.9 * static})
+    assert "f_max" in str(info.value) and "N" in str(info.value)
+
+
+def test_retime_command_writes_the_solve_columns(tmp_path):
+    from pmplan.cli import main
+    from pmplan.commands.retime import TRAJECTORY_COLUMNS
+
+    out = tmp_path / "rt"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        assert main(["retime", str(PROBLEM), "--out", str(out), "--gridpoints", "100"]) == 0
+    with open(out / "trajectory.csv") as fh:
+        header = next(csv.reader(fh))
+    assert tuple(header) == TRAJECTORY_COLUMNS
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "Ok" and summary["max_usage"] <= 1 + LIMIT_RTOL
+    assert (out / "retime.png").stat().st_size > 10_000
+    # An existing output is kept without --force.
+    assert main(["retime", str(PROBLEM), "--out", str(out)]) == 2

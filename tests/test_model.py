@@ -482,3 +482,23 @@ def test_pose_fields_consistent(paper):
     assert pose.x == pose.position[0] and pose.y == pose.position[1]
     for v in (pose.q, pose.position, pose.root_args, pose.reach_margin):
         assert np.all(np.isfinite(v))
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_stacked_inverse_dynamics_equals_noc(preset):
+    """dynamics.stacked_inverse_dynamics (the leaner build) gives the same forces."""
+    import casadi as ca
+
+    from pmplan.dynamics import stacked_inverse_dynamics
+    from pmplan.kinematics import closed_form_pose
+
+    robot = _load(preset)
+    e, ed, edd = (ca.SX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
+    f = stacked_inverse_dynamics(closed_form_pose(e, robot.params), e, ed, edd, robot.params)
+    fn = ca.Function("stacked", [e, ed, edd], [ca.cse(f)])
+    eta, eta_d, eta_dd = random_states(robot, 100, seed=11)
+    got = np.asarray(fn.map(100)(eta.T, eta_d.T, eta_dd.T)).T
+    _close(got, robot.actuation_forces(eta, eta_d, eta_dd), f"{preset}: stacked != NOC", TOL_EXACT)
+    lag = lagrange_inverse_dynamics(robot.params)
+    f_lag = np.asarray(lag(eta.T, eta_d.T, eta_dd.T)).T
+    _close(got, f_lag, f"{preset}: stacked != Lagrange", TOL_EXACT)

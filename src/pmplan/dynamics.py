@@ -140,3 +140,49 @@ def noc_matrices(terms: dict, eta: ca.SX, eta_d: ca.SX, g: float) -> dict[str, c
         "g": ca.DM([0.0, 0.0, -g]),
         "w_CS": ca.vertcat(*w_rows),
     }
+
+
+def stacked_inverse_dynamics(
+    pose: SymbolicPose, eta: ca.SX, eta_d: ca.SX, eta_dd: ca.SX, params: RobotParams
+) -> ca.SX:
+    """f (3,) [N] of eq. (41) from one stacked Jacobian: a leaner build of the same forces.
+
+    J_q^T f = T^T (M t_d + W t - G g) (eq. 41 with M_eta eta_dd + h = T^T (M t_d + W t - G g)),
+    evaluated body by body as sum_k J_v,k^T m_k (a_k - g) + J_w,k^T (I_k alpha_k + omega_k x
+    I_k omega_k), without forming M_eta. The derivatives come from ONE ca.jacobian of all
+    positions (q, mass centres, rotation entries) and ONE ca.jtimes (their velocity-product
+    accelerations); the angular terms are taken in body axes (omega_b = vee(R^T R_d),
+    alpha_b = vee(R^T R_dd)), where the inertias are constant; T^T w does not depend on
+    the axes the twists are written in.
+    """
+    inertias = body_inertias(params)
+    rotating = [n for n in BODY_NAMES if not n.startswith("slider")]
+    X = ca.vertcat(
+        pose.q,
+        *[pose.com[n] for n in BODY_NAMES],
+        *[ca.vec(pose.frames[n]) for n in rotating],
+    )
+    JX = ca.jacobian(X, eta)
+    X_d = JX @ eta_d
+    X_dd = JX @ eta_dd + ca.jtimes(X_d, eta, eta_d)
+    grav = ca.DM([0.0, 0.0, -params.g])
+    Q = ca.SX.zeros(3)
+    for k, name in enumerate(BODY_NAMES):
+        mass, _ = inertias[name]
+        rows = slice(3 + 3 * k, 6 + 3 * k)
+        Q += JX[rows, :].T @ (mass * (X_dd[rows] - grav))
+    base = 3 + 3 * len(BODY_NAMES)
+
+    def vee(S):
+        return 0.5 * ca.vertcat(S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1])
+
+    for k, name in enumerate(rotating):
+        _, I_body = inertias[name]
+        R = pose.frames[name]
+        rows = slice(base + 9 * k, base + 9 * k + 9)
+        omega_b = vee(R.T @ ca.reshape(X_d[rows], 3, 3))
+        alpha_b = vee(R.T @ ca.reshape(X_dd[rows], 3, 3))
+        J_wb = ca.horzcat(*[vee(R.T @ ca.reshape(JX[rows, j], 3, 3)) for j in range(3)])
+        Q += J_wb.T @ (I_body @ alpha_b + ca.cross(omega_b, I_body @ omega_b))
+    J_q_inv, _ = inverse_3x3(JX[0:3, :])
+    return J_q_inv.T @ Q

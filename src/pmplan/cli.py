@@ -14,7 +14,7 @@ import warnings
 from .errors import ConfigError, PmplanError, PoseError
 
 #: Subcommand modules; each defines ``register(subparsers)`` setting ``func``.
-COMMANDS = ("forces", "dme", "retime")
+COMMANDS = ("forces", "dme", "retime", "crosscheck")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -482,8 +482,8 @@ def _settings(exu, s: EngineSettings, t0: float, t1: float, n_steps: int):
     ss.timeIntegration.adaptiveStep = False
     ss.solution.file.write = False
     ss.solution.sensors.writePeriod = 0.5 * (t1 - t0) / n_steps
-    ss.displayStatistics = False
-    ss.displayComputationTime = False
+    ss.show.statistics = False
+    ss.show.computationTime = False
     return ss
 
 

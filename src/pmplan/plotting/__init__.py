@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg", force=False)
 
 from .common import save_figure  # noqa: E402
+from .crosscheck import plot_crosscheck  # noqa: E402, F401
 from .dme import plot_dme_global, plot_dme_maps  # noqa: E402
 from .forces import plot_forces  # noqa: E402
 from .model import plot_benchmark, plot_mechanism, plot_parasitic  # noqa: E402, F401

@@ -235,9 +235,10 @@ class DmeEllipsoids:
     J_tilde (6, 3): platform twist (P_m_d [m/s], omega [rad/s]) per actuator rate q_d [m/s].
     A_T = M~ J~_T^+ (3, 3) [kg], A_R = M~ J~_R^+ (3, 3) [kg m].
     sigma_T (3,) [kg], sigma_R (2,) [kg m]: non-zero singular values, descending.
-    semi_axes_T (3,) [m/s^2 per N] = 1 / sigma_T along the columns of directions_T (3, 3)
-    (base axes, unit): the platform accelerations reachable with |f~| <= 1 N.
-    semi_axes_R (2,) [rad/s^2 per N] = 1 / sigma_R along the columns of directions_R (3, 2);
+    semi_axes_T (3,) [m/s^2 per N], descending (1 / sigma_T reversed), along the columns of
+    directions_T (3, 3) (base axes, unit): the platform accelerations reachable with
+    |f~| <= 1 N. semi_axes_R (2,) [rad/s^2 per N], descending, along the columns of
+    directions_R (3, 2);
     normal_R (3,): the angular-acceleration direction no actuation can produce
     (proportional to (sin theta, 0, cos theta)). w_T, w_R [-]: the indices.
     """
@@ -275,10 +276,10 @@ def dme_ellipsoids(robot: Robot, eta) -> DmeEllipsoids:
         A_R=A_R,
         sigma_T=s_T,
         sigma_R=s_R[:2],
-        semi_axes_T=1.0 / s_T,
-        directions_T=Vt_T.T,
-        semi_axes_R=1.0 / s_R[:2],
-        directions_R=Vt_R[:2].T,
+        semi_axes_T=1.0 / s_T[::-1],
+        directions_T=Vt_T[::-1].T,
+        semi_axes_R=1.0 / s_R[1::-1],
+        directions_R=Vt_R[1::-1].T,
         normal_R=n_R.ravel(),
         w_T=w_T,
         w_R=w_R,

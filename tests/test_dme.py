@@ -1,0 +1,327 @@
+"""Dynamic manipulability (pmplan.dme) against independent computations.
+
+Independent route (no DME code): M~ from central differences of robot.actuation_forces
+in eta_dd (f is affine in eta_dd, so the differences are exact up to rounding) and of
+the actuator coordinates of robot.inverse_kinematics; J~ from central differences of
+the platform pose (P_m and R_p) of robot.inverse_kinematics; singular values by numpy.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from pmplan import Robot, SingularPoseError, UnreachablePoseError, dme
+from pmplan.cli import main
+from pmplan.params import PhysicalConsistencyWarning
+
+ROBOTS = ("paper", "physical")
+#: step of the central differences of the pose [m, rad]
+FD_STEP = 1e-6
+#: relative agreement of the indices and singular values with the finite-difference route
+RTOL_FD = 1e-6
+#: numpy pinv cut-off for the finite-difference J~_R (its third singular value is FD noise)
+PINV_RCOND = 1e-7
+#: the third singular value of J~_R relative to the first (exact rank 2)
+RANK_TOL = 1e-12
+#: mirror symmetry of the maps (relative; loosest near the singularity at z = 20 mm)
+SYM_RTOL = 1e-7
+N_POSES = 6
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request) -> Robot:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        return Robot.from_file(f"problems/robots/{request.param}.toml")
+
+
+def random_poses(robot: Robot, n: int, seed: int) -> np.ndarray:
+    """Poses inside the workspace, on the home side of the parallel singularity."""
+    rng = np.random.default_rng(seed)
+    ws = robot.params.workspace
+    out = []
+    while len(out) < n:
+        eta = rng.uniform(ws.lower, ws.upper)
+        status = dme.evaluate_points(robot, eta[None, :])["status"][0]
+        if status == dme.STATUS_OK:
+            out.append(eta)
+    return np.array(out)
+
+
+def fd_jacobian(fun, eta: np.ndarray, h: float = FD_STEP) -> np.ndarray:
+    cols = []
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = h
+        cols.append((np.asarray(fun(eta + e)) - np.asarray(fun(eta - e))) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+def independent_dme(robot: Robot, eta: np.ndarray) -> dict[str, np.ndarray]:
+    """M~, J~ and the singular values from the public model API and numpy only."""
+    J_q = fd_jacobian(lambda e: robot.inverse_kinematics(e).q, eta)
+    J_P = fd_jacobian(lambda e: robot.inverse_kinematics(e).position, eta)
+    dR = fd_jacobian(lambda e: robot.inverse_kinematics(e).rotation, eta)  # (3, 3, 3)
+    R = robot.inverse_kinematics(eta).rotation
+    J_W = np.zeros((3, 3))
+    for j in range(3):
+        W = dR[:, :, j] @ R.T
+        J_W[:, j] = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+    z3 = np.zeros(3)
+    dfd = np.column_stack(
+        [
+            (robot.actuation_forces(eta, z3, e) - robot.actuation_forces(eta, z3, -e)) / 2.0
+            for e in np.eye(3)
+        ]
+    )  # df/deta_dd at eta_d = 0, exact (affine); = M~ J_q
+    J_q_inv = np.linalg.inv(J_q)
+    M_t = dfd @ J_q_inv
+    J_t = np.vstack([J_P, J_W]) @ J_q_inv
+    A_T = M_t @ np.linalg.pinv(J_t[:3])
+    A_R = M_t @ np.linalg.pinv(J_t[3:], rcond=PINV_RCOND)
+    s_T = np.linalg.svd(A_T, compute_uv=False)
+    s_R = np.linalg.svd(A_R, compute_uv=False)
+    return {"M_tilde": M_t, "J_tilde": J_t, "sigma_T": s_T, "sigma_R": s_R[:2], "J_q": J_q}
+
+
+def test_indices_match_finite_differences(robot):
+    for k, eta in enumerate(random_poses(robot, N_POSES, seed=4)):
+        ref = independent_dme(robot, eta)
+        w_T, w_R = dme.dme_indices(robot, eta)
+        el = dme.dme_ellipsoids(robot, eta)
+        msg = f"{robot.params.name} pose {k} eta={eta}"
+        np.testing.assert_allclose(
+            el.M_tilde,
+            ref["M_tilde"],
+            rtol=RTOL_FD,
+            atol=RTOL_FD * np.abs(ref["M_tilde"]).max(),
+            err_msg=f"M~ vs finite differences of the actuator forces, {msg}",
+        )
+        np.testing.assert_allclose(
+            el.J_tilde,
+            ref["J_tilde"],
+            rtol=RTOL_FD,
+            atol=RTOL_FD * np.abs(ref["J_tilde"]).max(),
+            err_msg=f"J~ vs finite differences of the platform pose, {msg}",
+        )
+        np.testing.assert_allclose(
+            el.sigma_T, ref["sigma_T"], rtol=RTOL_FD, err_msg=f"sigma_T, {msg}"
+        )
+        np.testing.assert_allclose(
+            el.sigma_R, ref["sigma_R"], rtol=RTOL_FD, err_msg=f"sigma_R, {msg}"
+        )
+        w_T_ref = ref["sigma_T"][-1] / ref["sigma_T"][0]
+        w_R_ref = ref["sigma_R"][1] / ref["sigma_R"][0]
+        np.testing.assert_allclose(w_T, w_T_ref, rtol=RTOL_FD, err_msg=f"w_T, {msg}")
+        np.testing.assert_allclose(w_R, w_R_ref, rtol=RTOL_FD, err_msg=f"w_R, {msg}")
+        assert el.w_T == w_T and el.w_R == w_R, f"dme_ellipsoids and dme_indices differ, {msg}"
+
+
+def test_translational_ellipsoid_is_the_forward_dynamics_image(robot):
+    """Semi-axes of the translational DME = platform accelerations from |f~| = 1 N.
+
+    Independent of M~ and J~: a = K_pT M_eta^-1 J_q^T (f - f_static) at rest, from
+    differences of robot.forward_dynamics in f (affine) and of the platform position.
+    """
+    for k, eta in enumerate(random_poses(robot, 3, seed=5)):
+        z3 = np.zeros(3)
+        B = np.column_stack(
+            [
+                (robot.forward_dynamics(eta, z3, e) - robot.forward_dynamics(eta, z3, -e)) / 2.0
+                for e in np.eye(3)
+            ]
+        )  # d eta_dd / d f
+        J_P = fd_jacobian(lambda e: robot.inverse_kinematics(e).position, eta)
+        U, s, _ = np.linalg.svd(J_P @ B)  # platform acceleration per unit force, descending
+        el = dme.dme_ellipsoids(robot, eta)
+        msg = f"{robot.params.name} pose {k} eta={eta}"
+        np.testing.assert_allclose(el.semi_axes_T, s, rtol=RTOL_FD, err_msg=f"semi-axes, {msg}")
+        cosines = np.abs(np.sum(el.directions_T * U, axis=0))
+        np.testing.assert_allclose(cosines, 1.0, atol=1e-5, err_msg=f"axis directions, {msg}")
+
+
+def test_indices_in_unit_interval_and_rotation_rank_two(robot):
+    poses = random_poses(robot, 20, seed=6)
+    w_T, w_R = dme.dme_indices(robot, poses)
+    assert np.all((w_T > 0) & (w_T <= 1)), f"{robot.params.name}: w_T outside (0, 1]: {w_T}"
+    assert np.all((w_R > 0) & (w_R <= 1)), f"{robot.params.name}: w_R outside (0, 1]: {w_R}"
+    rng = np.random.default_rng(7)
+    for eta in poses:
+        el = dme.dme_ellipsoids(robot, eta)
+        s = np.linalg.svd(el.J_tilde[3:], compute_uv=False)
+        assert s[2] < RANK_TOL * s[0], f"J~_R not of rank 2 at {eta}: singular values {s}"
+        omega = el.J_tilde[3:] @ rng.normal(size=3)
+        np.testing.assert_allclose(
+            omega[2],
+            -np.tan(eta[1]) * omega[0],
+            atol=1e-12 * np.abs(omega).max(),
+            err_msg=f"omega_z != -tan(theta) omega_x at {eta}",
+        )
+        n = np.array([np.sin(eta[1]), 0.0, np.cos(eta[1])])
+        assert abs(abs(el.normal_R @ n) - 1) < 1e-12, f"normal_R {el.normal_R} at {eta}"
+        assert np.linalg.norm(el.A_R @ n) < 1e-10 * np.linalg.norm(el.A_R), "A_R n != 0"
+        assert abs(el.directions_R.T @ n).max() < 1e-10, "rotational axes leave the plane"
+
+
+def test_map_rotational_rank_two_everywhere(robot):
+    """Over a whole map: the numpy singular values of A_R have a zero third one."""
+    m = dme.dme_map(robot, nz=5, ntheta=7, nphi=7)
+    Z, TH, PH = np.meshgrid(m.z, m.theta, m.phi, indexing="ij")
+    pts = np.column_stack([Z.ravel(), TH.ravel(), PH.ravel()])
+    out = dme.dme_functions(robot).dme_matrices(pts.T)
+    n = pts.shape[0]
+    A_R = np.asarray(out[3]).reshape(3, n, 3).transpose(1, 0, 2)
+    s = np.linalg.svd(A_R, compute_uv=False)
+    assert np.all(s[:, 2] < RANK_TOL * s[:, 0]), (
+        f"A_R of rank 3: max ratio {np.max(s[:, 2] / s[:, 0])}"
+    )
+    np.testing.assert_allclose(
+        m.w_R.ravel(),
+        s[:, 1] / s[:, 0],
+        rtol=1e-9,
+        err_msg="closed-form w_R vs numpy SVD on the map",
+    )
+
+
+def test_map_agrees_with_pointwise_and_is_mirror_symmetric(robot):
+    """Chunked, padded batches give the pointwise values; w(z, theta, phi) = w(z, theta, -phi)
+    (limbs 1 and 2 are mirror images in the XZ plane)."""
+    m = dme.dme_map(robot, nz=3, ntheta=5, nphi=7, chunk=8)
+    Z, TH, PH = np.meshgrid(m.z, m.theta, m.phi, indexing="ij")
+    pts = np.column_stack([Z.ravel(), TH.ravel(), PH.ravel()])
+    ok = m.status.ravel() == dme.STATUS_OK
+    w_T, w_R = dme.dme_indices(robot, pts[ok])
+    np.testing.assert_allclose(m.w_T.compressed(), w_T, rtol=1e-12, err_msg="map vs pointwise w_T")
+    np.testing.assert_allclose(m.w_R.compressed(), w_R, rtol=1e-12, err_msg="map vs pointwise w_R")
+    for name, w in (("w_T", m.w_T), ("w_R", m.w_R)):
+        np.testing.assert_allclose(
+            w, w[:, :, ::-1], rtol=SYM_RTOL, err_msg=f"{name} not symmetric in phi"
+        )
+
+
+def test_global_indices_are_area_means(robot):
+    """w_G(z) = integral of w over the valid part of the square / its area (trapezoidal)."""
+    m = dme.dme_map(robot, nz=3, ntheta=9, nphi=11)
+    assert m.counts()["beyond_singularity"] > 0, "the z = 20 mm corner should be masked"
+
+    def integral(a):
+        return np.trapezoid(np.trapezoid(a, m.phi, axis=1), m.theta)
+
+    square = (m.theta[-1] - m.theta[0]) * (m.phi[-1] - m.phi[0])
+    for k in range(m.z.size):
+        valid = (m.status[k] == dme.STATUS_OK).astype(float)
+        np.testing.assert_allclose(m.valid_fraction[k], integral(valid) / square, rtol=1e-12)
+        for wg, w in ((m.w_GT, m.w_T), (m.w_GR, m.w_R)):
+            expect = integral(w[k].filled(0.0)) / integral(valid)
+            np.testing.assert_allclose(wg[k], expect, rtol=1e-12, err_msg=f"z = {m.z[k]}")
+
+
+def test_bad_grid_points_are_reported_not_valued(robot):
+    """Unreachable (z > l3 at home), singular (a link at its reach limit, and det J_q = 0)
+    and beyond-singularity points are masked, agree with Robot.check_poses, and hold no NaN."""
+    l3 = robot.params.geometry.l3
+    th_sing = 0.15193876715904686  # det J_q = 0 at z = 0.02 m, phi = 0.175 rad (root of det)
+    pts = np.array(
+        [
+            [0.05, 0.0, 0.0],  # ok
+            [l3 + 1e-3, 0.0, 0.0],  # unreachable: links 1, 2 too short
+            [np.sqrt(l3**2 - 0.0), 0.0, 0.0],  # links 1 and 2 vertical: reach limit
+            [0.02, th_sing, 0.175],  # parallel singularity
+            [0.02, 0.175, 0.175],  # beyond it (det J_q of the other sign)
+            [np.nan, 0.0, 0.0],  # not a number
+        ]
+    )
+    res = dme.evaluate_points(robot, pts)
+    expected = [
+        dme.STATUS_OK,
+        dme.STATUS_UNREACHABLE,
+        dme.STATUS_SINGULAR,
+        dme.STATUS_SINGULAR,
+        dme.STATUS_BEYOND_SINGULARITY,
+        dme.STATUS_UNREACHABLE,
+    ]
+    assert res["status"].tolist() == expected, f"status {res['status'].tolist()} != {expected}"
+    for key, v in res.items():
+        assert np.all(np.isfinite(v)), f"{key} holds NaN or inf: {v}"
+    assert np.all(res["w_T"][1:4] == 0) and np.all(res["w_R"][1:4] == 0)
+    with pytest.raises(UnreachablePoseError):
+        dme.dme_indices(robot, pts[1])
+    for k in (2, 3):
+        with pytest.raises(SingularPoseError):
+            dme.dme_indices(robot, pts[k])
+        with pytest.raises(SingularPoseError):
+            robot.check_poses(pts[k])
+    robot.check_poses(pts[4])  # a valid pose of the model, on the other side
+
+
+def test_map_status_agrees_with_check_poses(robot):
+    """Over a grid reaching beyond the workspace, ok/unreachable/singular match Robot.check_poses.
+
+    Besides: at z = 0 every pose is singular for the DME (J~_T has rank 2 there: the
+    parasitic x = z tan(theta) and y no longer follow theta and phi independently)."""
+    m = dme.dme_map(
+        robot, z=np.linspace(0.0, 0.1, 6), theta=np.linspace(-0.6, 0.6, 5), phi=[-0.5, 0.0, 0.5]
+    )
+    counts = m.counts()
+    assert counts["unreachable"] > 0 and counts["ok"] > 0, f"grid does not test masks: {counts}"
+    Z, TH, PH = np.meshgrid(m.z, m.theta, m.phi, indexing="ij")
+    grid = np.column_stack([Z.ravel(), TH.ravel(), PH.ravel()])
+    for eta, st in zip(grid, m.status.ravel(), strict=True):
+        try:
+            robot.check_poses(eta)
+            expect = (dme.STATUS_OK, dme.STATUS_BEYOND_SINGULARITY)
+            if eta[0] == 0.0:
+                expect = (dme.STATUS_SINGULAR,)
+        except UnreachablePoseError:
+            expect = (dme.STATUS_UNREACHABLE,)
+        except SingularPoseError:
+            expect = (dme.STATUS_SINGULAR,)
+        assert st in expect, f"eta {eta}: map status {st}, check_poses says {expect}"
+    assert not np.any(np.isnan(m.w_T.data)) and not np.any(np.isnan(m.w_R.data))
+    assert np.all(m.w_T.data[m.status != 0] == 0)
+
+
+def test_height_with_no_valid_point_has_no_mean(robot):
+    m = dme.dme_map(robot, z=[0.05, 0.2], ntheta=3, nphi=3)
+    assert m.counts()["unreachable"] == 9
+    assert np.ma.getmaskarray(m.w_GT).tolist() == [False, True]
+    assert m.valid_fraction.tolist() == [1.0, 0.0]
+
+
+def test_npz_round_trip_and_csv(robot, tmp_path):
+    m = dme.dme_map(robot, z=[0.05, 0.2], ntheta=3, nphi=3)
+    dme.save_dme_map(tmp_path / "m.npz", m)
+    back = dme.load_dme_map(tmp_path / "m.npz")
+    for key in ("z", "theta", "phi", "status", "valid_fraction"):
+        np.testing.assert_array_equal(getattr(back, key), getattr(m, key), err_msg=key)
+    for key in ("w_T", "w_R", "w_GT", "w_GR"):
+        a, b = getattr(back, key), getattr(m, key)
+        np.testing.assert_array_equal(np.ma.getmaskarray(a), np.ma.getmaskarray(b), err_msg=key)
+        np.testing.assert_array_equal(a.filled(-1), b.filled(-1), err_msg=key)
+    dme.write_map_csv(tmp_path / "m.csv", m)
+    lines = (tmp_path / "m.csv").read_text().splitlines()
+    assert lines[0] == "z,theta,phi,status,w_T,w_R" and len(lines) == 19
+    bad = [ln for ln in lines[1:] if ",unreachable," in ln]
+    assert len(bad) == 9 and all(ln.endswith("unreachable,,") for ln in bad)
+
+
+def test_functions_cached_per_robot(robot):
+    assert dme.dme_functions(robot) is dme.dme_functions(robot)
+
+
+def test_cli_writes_documented_files(tmp_path):
+    out = tmp_path / "dme"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        rc = main(["dme", "--nz", "3", "--ntheta", "5", "--nphi", "5", "--csv", "--out", str(out)])
+    assert rc == 0
+    names = {p.name for p in out.iterdir()}
+    expected = {"dme_map.npz", "dme_global.csv", "dme_map.csv", "dme_maps.png", "dme_global.png"}
+    assert expected | {"summary.json"} <= names, names
+    summary = json.loads((out / "summary.json").read_text())
+    assert sum(summary["points"].values()) == 75
+    assert main(["dme", "--nz", "0", "--out", str(tmp_path / "x")]) == 2

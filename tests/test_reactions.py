@@ -1,0 +1,383 @@
+"""Joint reactions and compatible deformation (issue 3) against independent references.
+
+Every body's Newton-Euler equations are rebuilt here in numpy, with body accelerations
+from central finite differences of the body poses (robot.fn.bodies); the actuator forces
+against the NOC closed form; the rigid system's rank from its singular values; the
+cantilever formulas against Castigliano's theorem on the complementary energy; the
+static solution against the mirror symmetry of the mechanism.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from pmplan import Robot, SingularPoseError
+from pmplan.dynamics import body_inertias
+from pmplan.params import PhysicalConsistencyWarning
+from pmplan.reactions import (
+    COMPATIBILITY,
+    JOINT_BODIES,
+    JOINT_NAMES,
+    _cantilever,
+    _complementary_energy,
+    deformation,
+    joint_reactions,
+    reaction_functions,
+    solve_reactions,
+)
+from pmplan.trajectory import paper_trajectory, quintic
+
+ROBOTS = Path(__file__).resolve().parents[1] / "problems" / "robots"
+PRESETS = ("paper", "physical")
+N_STATES = 6
+#: Newton-Euler residuals with FD accelerations (O(h^2) ~ 1e-8), relative to the largest
+#: reaction force [N] (moments: times l3).
+TOL_NE = 1e-6
+#: Two exact computations of the same quantity (rounding only), relative.
+TOL_EXACT = 1e-9
+#: Time step of the finite differences along eta(t) = eta + eta_d t + eta_dd t^2 / 2 [s].
+H_TIME = 1e-4
+#: Relative singular-value threshold for the numerical rank.
+RANK_RTOL = 1e-9
+#: |compat_det| below which the paper's conditions are treated as near-singular.
+DET_MIN = 2e-3
+GRAV = np.array([0.0, 0.0, -9.81])
+Y = np.array([0.0, 1.0, 0.0])
+RAILS = {1: np.array([0.0, 1.0, 0.0]), 2: np.array([0.0, 1.0, 0.0]), 3: np.array([1.0, 0, 0])}
+
+
+def _load(name: str) -> Robot:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        return Robot.from_file(ROBOTS / f"{name}.toml")
+
+
+@pytest.fixture(scope="module", params=PRESETS)
+def robot(request) -> Robot:
+    return _load(request.param)
+
+
+def random_states(robot: Robot, n: int, seed: int, det_min: float = DET_MIN):
+    """(eta, eta_d, eta_dd), (n, 3) each, rates of the size of trajectory (49); poses
+    clear of det J_q = 0 and of the paper conditions' singularity (|compat_det| > det_min)."""
+    rng = np.random.default_rng(seed)
+    ws = robot.params.workspace
+    fns = reaction_functions(robot, "paper")
+    out = []
+    while len(out) < n:
+        eta = rng.uniform(ws.lower, ws.upper)
+        try:
+            robot.check_poses(eta)
+        except SingularPoseError:
+            continue
+        J = np.asarray(robot.fn.maps(eta, np.zeros(3))[1])
+        if 1.0 / np.linalg.cond(J * np.array([1.0, 1 / 0.09, 1 / 0.09])) < 1e-3:
+            continue
+        eta_d = rng.normal(size=3) * np.array([0.2, 1.3, 1.3])
+        eta_dd = rng.normal(size=3) * np.array([1.5, 10.0, 10.0])
+        if abs(float(fns.reactions(eta, eta_d, eta_dd)[4])) < det_min:
+            continue
+        out.append((eta, eta_d, eta_dd))
+    return tuple(np.array(a) for a in zip(*out, strict=True))
+
+
+def fd_body_motion(robot: Robot, eta, eta_d, eta_dd):
+    """Per body (BODY_NAMES order): com acceleration (3,), omega (3,), alpha (3,) from
+    central differences of robot.fn.bodies along eta(t) = eta + eta_d t + eta_dd t^2/2."""
+    h = H_TIME
+    ts = np.array([-2, -1, 0, 1, 2]) * h
+    com, rot = [], []
+    for t in ts:
+        c, R, _ = (np.asarray(v) for v in robot.fn.bodies(eta + eta_d * t + 0.5 * eta_dd * t**2))
+        com.append(c)
+        rot.append(R.reshape(3, 7, 3).transpose(1, 0, 2))  # (7, 3, 3)
+
+    def omega(k):  # angular velocity at ts[k] (k = 1, 2, 3), base axes
+        S = np.einsum("bij,bkj->bik", (rot[k + 1] - rot[k - 1]) / (2 * h), rot[k])
+        S = 0.5 * (S - S.transpose(0, 2, 1))
+        return np.stack([S[:, 2, 1], S[:, 0, 2], S[:, 1, 0]], axis=1)
+
+    acc = ((com[3] - 2 * com[2] + com[1]) / h**2).T  # (7, 3)
+    return acc, omega(2), (omega(3) - omega(1)) / (2 * h), rot[2], com[2]
+
+
+def newton_euler_residuals(robot: Robot, eta, eta_d, eta_dd, W: dict, f) -> np.ndarray:
+    """(7, 6) residuals of each body's Newton-Euler equations with the reported wrenches."""
+    acc, om, al, rot, com = fd_body_motion(robot, eta, eta_d, eta_dd)
+    pose = robot.inverse_kinematics(eta)
+    names = list(body_inertias(robot.params))
+    centre = {f"P{i}": pose.com[f"slider{i}"] for i in (1, 2, 3)}
+    centre.update({n: pose.points[n] for n in ("A1", "A2", "A3", "B1", "B2", "B3")})
+    res = np.zeros((7, 6))
+    for k, name in enumerate(names):
+        m, I_body = body_inertias(robot.params)[name]
+        I_base = rot[k] @ np.asarray(I_body) @ rot[k].T
+        F = np.zeros(3)
+        M = np.zeros(3)
+        for joint, (prox, dist) in JOINT_BODIES.items():
+            sign = 1.0 if dist == name else -1.0 if prox == name else 0.0
+            if sign:
+                Fj, Mj = W[joint][:3], W[joint][3:]
+                F += sign * Fj
+                M += sign * (Mj + np.cross(centre[joint] - com[:, k], Fj))
+        if name.startswith("slider"):
+            F += f[int(name[-1]) - 1] * RAILS[int(name[-1])]
+        res[k, :3] = F - m * (acc[k] - GRAV)
+        res[k, 3:] = M - (I_base @ al[k] + np.cross(om[k], I_base @ om[k]))
+    return res
+
+
+@pytest.mark.parametrize("compatibility", COMPATIBILITY)
+def test_newton_euler_closes_with_fd_accelerations(robot, compatibility):
+    eta, eta_d, eta_dd = random_states(robot, N_STATES, seed=1)
+    L = robot.params.geometry.l3
+    for k in range(N_STATES):
+        R = solve_reactions(robot, eta[k], eta_d[k], eta_dd[k], compatibility)
+        res = newton_euler_residuals(robot, eta[k], eta_d[k], eta_dd[k], R.wrenches, R.f)
+        scale = max(np.abs(w[:3]).max() for w in R.wrenches.values())
+        np.testing.assert_allclose(
+            res / np.array([1, 1, 1, L, L, L]) / scale,
+            0.0,
+            atol=TOL_NE,
+            err_msg=f"Newton-Euler of (body, component) does not close at state {k} "
+            f"({compatibility}): rows in BODY_NAMES order",
+        )
+
+
+@pytest.mark.parametrize("compatibility", COMPATIBILITY)
+def test_zero_along_free_joint_directions(robot, compatibility):
+    eta, eta_d, eta_dd = random_states(robot, N_STATES, seed=2)
+    for k in range(N_STATES):
+        W = joint_reactions(robot, eta[k], eta_d[k], eta_dd[k], compatibility)
+        pose = robot.inverse_kinematics(eta[k])
+        u, v = pose.rotation[:, 0], pose.rotation[:, 1]
+        scale = max(np.abs(w).max() for w in W.values())
+        free = {
+            "P1 force along rail": W["P1"][:3] @ RAILS[1],
+            "P2 force along rail": W["P2"][:3] @ RAILS[2],
+            "P3 force along rail": W["P3"][:3] @ RAILS[3],
+            "A1 moment about Y": W["A1"][3:] @ Y,
+            "A1 moment about u": W["A1"][3:] @ u,
+            "A2 moment about Y": W["A2"][3:] @ Y,
+            "A2 moment about u": W["A2"][3:] @ u,
+            "A3 moment": np.abs(W["A3"][3:]).max(),
+            "B1 moment about u": W["B1"][3:] @ u,
+            "B2 moment about u": W["B2"][3:] @ u,
+            "B3 moment about v": W["B3"][3:] @ v,
+        }
+        for what, value in free.items():
+            assert abs(value) <= TOL_EXACT * scale, f"{what} = {value} at state {k}"
+
+
+@pytest.mark.parametrize("compatibility", COMPATIBILITY)
+def test_actuator_forces_equal_noc(robot, compatibility):
+    eta, eta_d, eta_dd = random_states(robot, N_STATES, seed=3)
+    tr = paper_trajectory(101)
+    for e, ed, edd in ((eta, eta_d, eta_dd), (tr.eta, tr.eta_d, tr.eta_dd)):
+        f = solve_reactions(robot, e, ed, edd, compatibility).f
+        f_noc = robot.actuation_forces(e, ed, edd)
+        np.testing.assert_allclose(
+            f, f_noc, rtol=0, atol=TOL_EXACT * np.abs(f_noc).max(), err_msg="f != NOC forces"
+        )
+
+
+def _lambda_from_wrenches(robot: Robot, eta, W: dict, f) -> np.ndarray:
+    """The 44 unknowns of the paper's system (41 components, f) from the wrenches."""
+    pose = robot.inverse_kinematics(eta)
+    u, v, w = pose.rotation.T
+    n_A = np.cross(Y, u)
+    X, Z = np.eye(3)[0], np.eye(3)[2]
+    parts = []
+    for name in JOINT_NAMES:
+        F, M = W[name][:3], W[name][3:]
+        if name[0] == "P":
+            perp = (X, Z) if name != "P3" else (Y, Z)
+            parts.append([F @ perp[0], F @ perp[1], *M])
+        elif name in ("A1", "A2"):
+            parts.append([*F, M @ n_A])
+        elif name == "A3":
+            parts.append(list(F))
+        else:
+            axes = (v, w) if name != "B3" else (u, w)
+            parts.append([*F, M @ axes[0], M @ axes[1]])
+    return np.concatenate([np.concatenate(parts), f])
+
+
+def _scaling(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row scales (42,), compatibility row scales (2,) and unknown scales (44,) that make
+    the paper's system dimensionless: moment rows / l3, moment unknowns * l3."""
+    L = robot.params.geometry.l3
+    row = np.tile(np.r_[np.ones(3), np.full(3, 1 / L)], 7)
+    P, U, R = np.r_[0, 0, 1, 1, 1], np.r_[0, 0, 0, 1], np.r_[0, 0, 0, 1, 1]
+    is_moment = np.concatenate([P, U, R, P, U, R, P, np.zeros(3), R, np.zeros(3)])
+    return row, np.array([1 / L**3, 1 / L]), np.where(is_moment > 0, L, 1.0)
+
+
+def test_rigid_system_rank_42_null_space_2_unique_with_compatibility(robot):
+    eta, eta_d, eta_dd = random_states(robot, N_STATES, seed=4)
+    fns = reaction_functions(robot, "paper")
+    row, row_c, col = _scaling(robot)
+    for k in range(N_STATES):
+        A, b, C, c = (np.asarray(x) for x in fns.rigid_system(eta[k], eta_d[k], eta_dd[k]))
+        As = row[:, None] * A * col[None, :]
+        s = np.linalg.svd(As, compute_uv=False)
+        rank = int(np.sum(s > RANK_RTOL * s[0]))
+        assert A.shape == (42, 44) and rank == 42, f"rank {rank} of the rigid system, state {k}"
+        assert 44 - rank == 2, "null space of the rigid system is not two-dimensional"
+        Cs = row_c[:, None] * C * col[None, :]
+        s_full = np.linalg.svd(np.vstack([As, Cs]), compute_uv=False)
+        assert s_full[-1] > RANK_RTOL * s_full[0], f"rigid + compatibility singular at state {k}"
+        x = col * np.linalg.solve(np.vstack([As, Cs]), np.r_[row * b.ravel(), row_c * c.ravel()])
+        R = solve_reactions(robot, eta[k], eta_d[k], eta_dd[k], "paper")
+        x_ours = _lambda_from_wrenches(robot, eta[k], R.wrenches, R.f)
+        np.testing.assert_allclose(
+            x_ours,
+            x,
+            rtol=0,
+            atol=1e-7 * np.abs(x).max(),
+            err_msg="structural elimination != solve of the paper's 44 x 44 system",
+        )
+        # the energy solution solves the same rigid system (it differs by a null vector)
+        Re = solve_reactions(robot, eta[k], eta_d[k], eta_dd[k], "energy")
+        xe = _lambda_from_wrenches(robot, eta[k], Re.wrenches, Re.f)
+        np.testing.assert_allclose(
+            A @ xe, b.ravel(), atol=TOL_EXACT * np.abs(A @ np.abs(xe)).max(), err_msg="energy"
+        )
+
+
+def test_paper_conditions_singular_on_trajectory_49():
+    """The paper's conditions lose rank where compat_det = 0 (t ~ 0.441 s on (49)):
+    the 44 x 44 system is singular there, the energy conditions are not."""
+    robot = _load("paper")
+    fns = reaction_functions(robot, "paper")
+    tr = paper_trajectory(501)
+    det = solve_reactions(robot, tr.eta, tr.eta_d, tr.eta_dd, "paper").compat_det
+    k = np.flatnonzero(np.diff(np.sign(det)))
+    assert len(k) == 1, f"expected one sign change of compat_det along (49), got {len(k)}"
+
+    def det_at(t):
+        s = quintic([t], tr.eta[0], tr.eta[-1], 0.5)
+        return float(fns.reactions(s.eta[0], s.eta_d[0], s.eta_dd[0])[4])
+
+    t0 = brentq(det_at, tr.t[k[0]], tr.t[k[0] + 1], xtol=1e-12)
+    assert 0.43 < t0 < 0.45, f"singular time {t0}"
+    s = quintic([t0], tr.eta[0], tr.eta[-1], 0.5)
+    A, _, C, _ = (np.asarray(x) for x in fns.rigid_system(s.eta[0], s.eta_d[0], s.eta_dd[0]))
+    row, row_c, col = _scaling(robot)
+    S = np.vstack([row[:, None] * A, row_c[:, None] * C]) * col[None, :]
+    sv = np.linalg.svd(S, compute_uv=False)
+    assert sv[-1] < 1e-8 * sv[0], f"not singular at t = {t0}: rcond {sv[-1] / sv[0]}"
+    e = solve_reactions(robot, tr.eta, tr.eta_d, tr.eta_dd, "energy")
+    assert np.all(np.isfinite(e.deformation.deflection))
+    assert np.all(np.abs(e.compat_det) > 1.0), "energy conditions near-singular"
+
+
+@pytest.mark.parametrize("compatibility", COMPATIBILITY)
+def test_scaling_stiffness_scales_deformation_not_reactions(robot, compatibility):
+    k_scale = 3.7
+    st = robot.params.stiffness
+    stiff = dataclasses.replace(st, E=k_scale * st.E, G=k_scale * st.G)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        stiffer = Robot(robot.params.with_changes(stiffness=stiff))
+    eta, eta_d, eta_dd = random_states(robot, N_STATES, seed=5)
+    a = solve_reactions(robot, eta, eta_d, eta_dd, compatibility)
+    b = solve_reactions(stiffer, eta, eta_d, eta_dd, compatibility)
+    for name in JOINT_NAMES:
+        np.testing.assert_allclose(
+            b.wrenches[name],
+            a.wrenches[name],
+            rtol=0,
+            atol=TOL_EXACT * np.abs(a.wrenches[name]).max(),
+            err_msg=f"{name} changed with E, G",
+        )
+    np.testing.assert_allclose(b.deformation.deflection * k_scale, a.deformation.deflection, 1e-9)
+    np.testing.assert_allclose(b.deformation.twist * k_scale, a.deformation.twist, rtol=1e-9)
+
+
+def test_links_1_2_equal_deflection_and_twist(robot):
+    """Deflection and twist recomputed here from the reported B reactions and FD body
+    accelerations (cantilever formulas written out again); links 1 and 2 agree."""
+    eta, eta_d, eta_dd = random_states(robot, N_STATES, seed=6)
+    p = robot.params
+    L, s = p.geometry.l3, p.link12.com
+    EI, GJ = p.stiffness.E * p.stiffness.I_bend, p.stiffness.G * p.stiffness.J_torsion
+    for k in range(N_STATES):
+        R = solve_reactions(robot, eta[k], eta_d[k], eta_dd[k], "paper")
+        acc, om, al, rot, _ = fd_body_motion(robot, eta[k], eta_d[k], eta_dd[k])
+        defl, tw = [], []
+        for i, body in ((1, 1), (2, 3)):  # link1, link2 in BODY_NAMES
+            x, y, z = rot[body].T
+            m, I_body = body_inertias(p)[f"link{i}"]
+            I_base = rot[body] @ np.asarray(I_body) @ rot[body].T
+            F_c = m * (GRAV - acc[body])
+            M_c = -(I_base @ al[body] + np.cross(om[body], I_base @ om[body]))
+            F_t, M_t = -R.wrenches[f"B{i}"][:3], -R.wrenches[f"B{i}"][3:]
+            # a load P along x at distance a from the clamp: tip deflection P a^2 (3L - a) / 6EI;
+            # a moment M about y at a: M a (2L - a) / 2EI; a torque T at a: twist T a / GJ.
+            defl.append(
+                (F_c @ x * s**2 * (3 * L - s) / 6 + M_c @ y * s * (2 * L - s) / 2)
+                + (F_t @ x * L**3 / 3 + M_t @ y * L**2 / 2)
+            )
+            tw.append(M_c @ z * s + M_t @ z * L)
+        defl, tw = np.array(defl) / EI, np.array(tw) / GJ
+        np.testing.assert_allclose(R.deformation.deflection, defl, rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(R.deformation.twist, tw, rtol=1e-6, atol=1e-10)
+        np.testing.assert_allclose(defl[0], defl[1], rtol=1e-6, err_msg="deflections differ")
+        np.testing.assert_allclose(tw[0], tw[1], rtol=1e-6, err_msg="twists differ")
+    d = deformation(robot, eta, eta_d, eta_dd)
+    assert d.deflection.shape == (N_STATES, 2) and d.twist.shape == (N_STATES, 2)
+
+
+def test_cantilever_formulas_follow_castigliano():
+    """delta = dU*/d(tip force along u), tau = dU*/d(tip torque): the closed-form cantilever
+    formulas against the complementary energy integrated by Simpson's rule."""
+    params = _load("paper").params
+    rng = np.random.default_rng(7)
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    frame = ca.SX(Q * np.sign(np.linalg.det(Q)))
+    F_req, M_req = ca.DM(rng.normal(size=3)), ca.DM(rng.normal(size=3) * 0.01)
+    F_B, M_B = ca.SX.sym("F_B", 3), ca.SX.sym("M_B", 3)
+    U = _complementary_energy(params, frame, F_req, M_req, F_B, M_B)
+    EI_delta, GJ_tau = _cantilever(params, frame, F_req, M_req, F_B, M_B)
+    st = params.stiffness
+    x, z = frame[:, 0], frame[:, 2]
+    # the tip load on the link is -F_B, -M_B
+    dU_dFx = -ca.dot(ca.gradient(U, F_B), x)
+    dU_dTz = -ca.dot(ca.gradient(U, M_B), z)
+    fn = ca.Function("c", [F_B, M_B], [dU_dFx, EI_delta / (st.E * st.I_bend), dU_dTz])
+    fn2 = ca.Function("d", [F_B, M_B], [GJ_tau / (st.G * st.J_torsion)])
+    for _ in range(3):
+        a, b = rng.normal(size=3) * 50, rng.normal(size=3)
+        d_cast, d_formula, t_cast = (float(v) for v in fn(a, b))
+        t_formula = float(fn2(a, b))
+        assert abs(d_cast - d_formula) <= 1e-9 * abs(d_formula), (d_cast, d_formula)
+        assert abs(t_cast - t_formula) <= 1e-9 * abs(t_formula), (t_cast, t_formula)
+
+
+def test_static_mirror_symmetry():
+    """At eta = (z, 0, 0) at rest the mechanism is symmetric under Y -> -Y: limb 2's
+    wrenches mirror limb 1's (forces as vectors, moments as pseudo-vectors), the twists
+    are opposite, and the paper's (equal) twists therefore vanish."""
+    robot = _load("physical")
+    Mirror = np.diag([1.0, -1.0, 1.0])
+    for compatibility in COMPATIBILITY:
+        R = solve_reactions(robot, [0.05, 0.0, 0.0], np.zeros(3), np.zeros(3), compatibility)
+        for a, b in (("A1", "A2"), ("B1", "B2"), ("P1", "P2")):
+            Fa, Ma = R.wrenches[a][:3], R.wrenches[a][3:]
+            Fb, Mb = R.wrenches[b][:3], R.wrenches[b][3:]
+            np.testing.assert_allclose(Fb, Mirror @ Fa, atol=1e-9 * np.abs(Fa).max())
+            np.testing.assert_allclose(Mb, -Mirror @ Ma, atol=1e-9 * np.abs(Fa).max())
+        d = R.deformation
+        # twists are pseudo-scalars under the mirror, deflections along u are not
+        np.testing.assert_allclose(d.twist[1], -d.twist[0], rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(d.deflection[1], d.deflection[0], rtol=1e-9)
+        if compatibility == "paper":
+            np.testing.assert_allclose(d.twist, 0.0, atol=1e-15, err_msg="paper: twist != 0")

@@ -27,6 +27,7 @@ within (1 + VERIFY_RTOL) times their limits.
 from __future__ import annotations
 
 import logging
+import tempfile
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -125,7 +126,8 @@ class RetimeResult:
     controllable set K (N+1, 2) [1/s^2] (bounds of s_d^2) from toppra;
     status: toppra's return code; max_usage: the largest usage on the dense grid;
     timings [s]: "model" (path coefficients, all gridpoints at once), "toppra"
-    (controllable sets and forward pass, model time excluded), "verify".
+    (its set-up, controllable sets and forward pass, model time excluded),
+    "verify" (time law, dense-grid forces and speeds by the model).
     """
 
     duration: float
@@ -208,7 +210,8 @@ def path_coefficients(robot: Robot, jit: bool = False) -> ca.Function:
     c = ca.solve(JT, h0)
     opts: dict = {"cse": True}
     if jit:
-        opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}})
+        jit_opts = {"flags": ["-O2"], "directory": tempfile.gettempdir()}
+        opts.update({"jit": True, "compiler": "shell", "jit_options": jit_opts})
     fn = ca.Function(
         "path_coefficients",
         [eta, eta_s, eta_ss],
@@ -275,8 +278,13 @@ class ActuatorForceConstraint(toppra.constraint.SecondOrderConstraint):
         F = np.vstack([np.eye(3), -np.eye(3)])
         g = np.concatenate([f_max, f_max])
 
+        self.model_seconds = 0.0  # time in inv_dyn when toppra calls it point by point
+
         def inv_dyn(eta, eta_d, eta_dd):
-            return np.asarray(robot.fn.inverse_dynamics(eta, eta_d, eta_dd)).ravel()
+            t0 = time.perf_counter()
+            out = np.asarray(robot.fn.inverse_dynamics(eta, eta_d, eta_dd)).ravel()
+            self.model_seconds += time.perf_counter() - t0
+            return out
 
         super().__init__(
             inv_dyn,
@@ -376,6 +384,7 @@ def retime(
     samples: int | None = None,
     check: bool = True,
     jit: bool = False,
+    batch_model: bool = True,
 ) -> RetimeResult:
     """The time-optimal rest-to-rest motion along path under limits (see module doc).
 
@@ -386,7 +395,9 @@ def retime(
     max(1001, 4 (gridpoints - 1) + 1), so that every stage is sampled); check: raise
     VerificationError if a force or speed exceeds (1 + VERIFY_RTOL) x its limit
     on the dense grid (False: report the usage only); jit: compile the path
-    coefficients to C (see path_coefficients).
+    coefficients to C (see path_coefficients); batch_model=False lets toppra's
+    own SecondOrderConstraint call the inverse dynamics 3 times per gridpoint
+    (for benchmarks: the same result, slower).
 
     Raises PoseError (the first unreachable or singular pose along the path),
     SolveError (no parameterization: toppra's status and, when that is the
@@ -400,8 +411,10 @@ def retime(
     t_start = time.perf_counter()
     co = _Coefficients(robot, path, grid, jit)
     constraints = []
+    force = None
     if limits.f_max is not None:
-        constraints.append(ActuatorForceConstraint(robot, limits.f_max, co))
+        force = ActuatorForceConstraint(robot, limits.f_max, co if batch_model else None)
+        constraints.append(force)
     if limits.q_d_max is not None:
         constraints.append(SpeedBoundConstraint(co.q_s, limits.q_d_max, "actuator speed"))
     if limits.eta_d_max is not None:
@@ -416,6 +429,7 @@ def retime(
     )
     s_dd_grid, s_d_grid, _, K = algo.compute_parameterization(0.0, 0.0, return_data=True)
     t_solved = time.perf_counter()
+    model_seconds = co.seconds + (force.model_seconds if force is not None else 0.0)
     status = str(algo.problem_data.return_code.name)
     if s_d_grid is None or status != "Ok" or not np.all(np.isfinite(s_d_grid)):
         raise SolveError(_failure_message(robot, path, limits, grid, co, status, K))
@@ -481,8 +495,8 @@ def retime(
         limits=limits,
         path_label=path.label,
         timings={
-            "model": co.seconds,
-            "toppra": (t_solved - t_start) - co.seconds,
+            "model": model_seconds,
+            "toppra": (t_solved - t_start) - model_seconds,
             "verify": time.perf_counter() - tv0,
         },
     )

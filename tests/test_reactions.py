@@ -381,3 +381,21 @@ def test_static_mirror_symmetry():
         np.testing.assert_allclose(d.deflection[1], d.deflection[0], rtol=1e-9)
         if compatibility == "paper":
             np.testing.assert_allclose(d.twist, 0.0, atol=1e-15, err_msg="paper: twist != 0")
+
+
+def test_cli_reactions_writes_csv_plots_and_warns_of_the_singularity(tmp_path, capsys):
+    from pmplan.cli import main
+    from pmplan.trajectory import read_csv
+
+    out = tmp_path / "rx"
+    assert main(["reactions", "--samples", "41", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "singular at t = 0.44" in err, err
+    cols = read_csv(out / "reactions.csv")
+    for name in ("f1", "B1_Fx", "A3_Mz", "deflection2", "twist1", "compat_det"):
+        assert name in cols and len(cols[name]) == 41, name
+    assert (out / "reactions.png").stat().st_size > 0
+    assert (out / "deformation.png").stat().st_size > 0
+    assert main(["reactions", "--samples", "11", "--out", str(out)]) == 2, (
+        "overwrote without --force"
+    )

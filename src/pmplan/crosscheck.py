@@ -292,6 +292,7 @@ class _Model:
     joints: dict[str, object]
     drives: list
     j0_local: dict[str, object] = field(default_factory=dict)
+    joint_markers: dict[str, tuple] = field(default_factory=dict)
     sensors: dict[str, object] = field(default_factory=dict)
     q0: np.ndarray | None = None
 
@@ -314,6 +315,25 @@ def _joint_table(poses: BodyPoses):
         ("B2", "link2", "platform", pts["B2"], vwu, [1, 1, 0, 1, 0, 0]),
         ("B3", "link3", "platform", pts["B3"], vwu, [1, 1, 1, 0, 1, 1]),
     ]
+
+
+def _local_points(p) -> dict[tuple[str, str], np.ndarray]:
+    """Joint centres in body axes about each mass centre [m], from the parameters alone."""
+    g = p.geometry
+    r_s = np.asarray(p.slider.com, float)
+    a12, a3 = p.link12.com, p.link3.com
+    out = {}
+    for i in (1, 2, 3):
+        out[(f"slider{i}", f"A{i}")] = -r_s
+    for i in (1, 2):
+        out[(f"link{i}", f"A{i}")] = np.array([0.0, 0.0, -a12])
+        out[(f"link{i}", f"B{i}")] = np.array([0.0, 0.0, g.l3 - a12])
+    out[("link3", "A3")] = np.array([0.0, 0.0, -a3])
+    out[("link3", "B3")] = np.array([0.0, 0.0, g.l4 - a3])
+    out[("platform", "B1")] = np.array([0.0, g.l1, 0.0])
+    out[("platform", "B2")] = np.array([0.0, -g.l1, 0.0])
+    out[("platform", "B3")] = np.array([g.l2, 0.0, 0.0])
+    return out
 
 
 def _build(robot: Robot, motion: Motion, forces=None) -> _Model:
@@ -358,7 +378,9 @@ def _build(robot: Robot, motion: Motion, forces=None) -> _Model:
         mk = mbs.AddMarker(it.MarkerBodyMass(bodyNumber=bodies[name]))
         mbs.AddLoad(it.LoadMassProportional(markerNumber=mk, loadVector=[0.0, 0.0, -p.g]))
 
-    def rigid_marker(body_name: str | None, point, frame):
+    local_points = _local_points(p)
+
+    def rigid_marker(body_name: str | None, point, frame, point_name: str | None = None):
         if body_name is None:
             return mbs.AddMarker(
                 it.MarkerBodyRigid(
@@ -366,7 +388,8 @@ def _build(robot: Robot, motion: Motion, forces=None) -> _Model:
                 )
             )
         Rb = poses.rot[body_name]
-        local = Rb.T @ (np.asarray(point) - poses.com[body_name])
+        # joint points in body axes from the robot file's parameters, not from the pose
+        local = local_points[(body_name, point_name)] if point_name else np.zeros(3)
         return mbs.AddMarker(
             it.MarkerBodyRigid(
                 bodyNumber=bodies[body_name],
@@ -374,27 +397,36 @@ def _build(robot: Robot, motion: Motion, forces=None) -> _Model:
             )
         )
 
-    joints = {}
+    joints, joint_markers = {}, {}
     for i in (1, 2, 3):
         axes = [1, 1, 1, 1, 1, 1]
         axes[RAIL_AXIS[i - 1]] = 0
         c = poses.com[f"slider{i}"]
         m0 = rigid_marker(None, c, np.eye(3))
         m1 = rigid_marker(f"slider{i}", c, np.eye(3))
+        joint_markers[f"P{i}"] = (m0, m1)
         joints[f"P{i}"] = mbs.AddObject(
             it.ObjectJointGeneric(markerNumbers=[m0, m1], constrainedAxes=axes)
         )
     j0_local = {"P1": None, "P2": None, "P3": None}
     for name, b0, b1, point, frame, axes in _joint_table(poses):
         j0_local[name] = (b0, poses.rot[b0].T @ frame, b1, poses.rot[b1].T @ frame, axes)
-        m0 = rigid_marker(b0, point, frame)
-        m1 = rigid_marker(b1, point, frame)
+        m0 = rigid_marker(b0, point, frame, name)
+        m1 = rigid_marker(b1, point, frame, name)
+        joint_markers[name] = (m0, m1)
         joints[name] = mbs.AddObject(
             it.ObjectJointGeneric(markerNumbers=[m0, m1], constrainedAxes=axes)
         )
 
     model = _Model(
-        SC=SC, mbs=mbs, nodes=nodes, bodies=bodies, joints=joints, drives=[], j0_local=j0_local
+        SC=SC,
+        mbs=mbs,
+        nodes=nodes,
+        bodies=bodies,
+        joints=joints,
+        drives=[],
+        j0_local=j0_local,
+        joint_markers=joint_markers,
     )
     q0 = poses.q.copy()
     model.q0 = q0
@@ -477,7 +509,7 @@ def _settings(exu, s: EngineSettings, t0: float, t1: float, n_steps: int):
     ss.timeIntegration.newton.relativeTolerance = s.newton_rel_tol
     ss.timeIntegration.newton.absoluteTolerance = s.newton_abs_tol
     ss.timeIntegration.newton.maxIterations = s.max_newton_iterations
-    ss.timeIntegration.newton.useModifiedNewton = False
+    ss.timeIntegration.newton.useModifiedNewton = True
     ss.timeIntegration.verboseMode = 0
     ss.timeIntegration.adaptiveStep = False
     ss.solution.file.write = False

@@ -1,0 +1,323 @@
+"""pmplan's closed-form dynamics against the Exudyn multibody engine (paper Fig. 3).
+
+The engine's model (pmplan.crosscheck) is built from the robot file alone and
+shares nothing with pmplan's NOC dynamics: seven rigid bodies, the joints of
+MODEL.md, gravity; the sliders are driven by prescribed motion and the actuator
+forces are the drives' Lagrange multipliers. Figures measured with these tests
+are in docs/crosscheck.md.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pmplan import Robot
+from pmplan.trajectory import PAPER_END, PAPER_START, paper_trajectory, quintic, read_csv
+
+pytest.importorskip("exudyn")
+
+from pmplan import crosscheck as cc  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PRESETS = ("paper", "physical")
+
+#: Actuator forces of pmplan and of the engine agree within this fraction of the peak |f|.
+FORCE_TOL_REL = 5e-3
+#: Forward check: platform position [m] and rotation [rad] within these of the plan.
+FORWARD_POS_TOL = 1e-4
+FORWARD_ANG_TOL = np.radians(0.1)
+#: The engine's platform follows the plan's eta when the sliders follow pmplan's q [m, rad].
+TRACKING_TOL = 1e-5
+#: Newton-Euler residual of slider 3 and link 3 with the engine's reactions [N, N m].
+NEWTON_EULER_TOL = 1e-3
+#: Limb-3 reactions of the engine and of pmplan.reactions, fraction of the peak.
+REACTION_TOL_REL = 5e-3
+#: Halving the step must divide the difference by about 4 (h^2): accepted ratio range.
+H2_RATIO = (3.0, 5.0)
+
+
+def _robot(preset: str) -> Robot:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the paper preset's triangle-inequality warning
+        return Robot.from_file(ROOT / "problems" / "robots" / f"{preset}.toml")
+
+
+@pytest.fixture(scope="module", params=PRESETS)
+def preset(request):
+    return request.param
+
+
+@pytest.fixture(scope="module")
+def robots():
+    return {p: _robot(p) for p in PRESETS}
+
+
+@pytest.fixture(scope="module")
+def inverse(robots):
+    """Engine inverse dynamics along (49), default settings, both presets."""
+    traj = paper_trajectory(401)
+    return {p: cc.engine_inverse_dynamics(robots[p], traj) for p in PRESETS}
+
+
+# --------------------------------------------------------------------- model
+def test_pmplan_imports_without_exudyn():
+    code = (
+        "import sys; sys.modules['exudyn'] = None\n"
+        "import pmplan, pmplan.cli, pmplan.crosscheck\n"
+        "pmplan.cli.build_parser()\n"
+        "assert not pmplan.crosscheck.exudyn_available()\n"
+        "try:\n"
+        "    pmplan.crosscheck._exudyn()\n"
+        "except pmplan.crosscheck.CrosscheckError as e:\n"
+        "    print('ok', e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0 and out.stdout.startswith("ok"), out.stderr
+
+
+def test_motion_interpolation_is_exact_for_a_quintic():
+    """The quintic Hermite interpolant of 7 samples of (49) is (49) itself."""
+    motion = cc.Motion(paper_trajectory(7))
+    t = np.random.default_rng(7).uniform(0.0, 0.5, 40)
+    exact = quintic(t, PAPER_START, PAPER_END, 0.5)
+    for k, tk in enumerate(t):
+        for got, want, name in zip(
+            motion(tk),
+            (exact.eta, exact.eta_d, exact.eta_dd),
+            ("eta", "eta_d", "eta_dd"),
+            strict=True,
+        ):
+            np.testing.assert_allclose(got, want[k], atol=1e-9, err_msg=f"{name} at t={tk}")
+
+
+def test_dof_and_no_redundant_constraint(robots, preset):
+    """With the B2 joint relaxed, Exudyn's SVD count gives 3 DOF and no redundancy."""
+    ws = robots[preset].params.workspace
+    rng = np.random.default_rng(3)
+    for eta in rng.uniform(
+        0.8 * ws.lower + 0.2 * ws.centre, 0.8 * ws.upper + 0.2 * ws.centre, (3, 3)
+    ):
+        out = cc.model_dof(robots[preset], eta)
+        assert out["degreeOfFreedom"] == 3, f"{preset} at eta={eta}: {out}"
+        assert out["redundantConstraints"] == 0, f"{preset} at eta={eta}: {out}"
+
+
+def test_initial_pose_closes_every_joint(robots, preset):
+    """The joint centres, placed on each body from the robot file's parameters (link
+    lengths, mass-centre distances, l1, l2), coincide in the initial pose built from
+    pmplan's inverse kinematics: the engine's geometry is the robot file's."""
+    exu = pytest.importorskip("exudyn")
+    ws = robots[preset].params.workspace
+    rng = np.random.default_rng(11)
+    for eta in rng.uniform(ws.lower, ws.upper, (4, 3)):
+        traj = quintic(np.array([0.0, 1.0]), eta, eta, 1.0)
+        model = cc._build(robots[preset], cc.Motion(traj))
+        model.mbs.Assemble()
+        for name, (m0, m1) in model.joint_markers.items():
+            p0, p1 = (
+                np.asarray(model.mbs.GetMarkerOutput(m, exu.OutputVariableType.Position))
+                for m in (m0, m1)
+            )
+            gap = np.abs(p0 - p1).max()
+            assert gap < 1e-12, f"{preset} eta={eta}: joint {name} open by {gap:.3g} m"
+
+
+# ---------------------------------------------------------- inverse dynamics
+def test_forces_agree_along_paper_trajectory(inverse, preset):
+    r = inverse[preset]
+    err = np.abs(r.f_engine - r.f_model)
+    k = np.unravel_index(np.argmax(err), err.shape)
+    print(
+        f"\n{preset}: max |f_engine - f| = {err.max():.3e} N = {r.rel_max_diff:.2e} of peak "
+        f"{r.peak:.1f} N (h = {r.settings.step} s, {r.settings.method})"
+    )
+    assert r.rel_max_diff < FORCE_TOL_REL, (
+        f"{preset}: forces differ by {err.max():.3g} N at t={r.t[k[0]]:.4f} s, f{k[1] + 1} "
+        f"(> {FORCE_TOL_REL} of peak {r.peak:.1f} N)"
+    )
+    assert r.t.size == r.n_steps + 1 and np.isclose(r.t[-1], 0.5)
+
+
+def test_engine_platform_follows_the_plan(inverse, preset):
+    """Sliders on pmplan's q(t): the engine's platform has pmplan's eta (kinematics check)."""
+    r = inverse[preset]
+    dev = np.abs(r.eta_engine - r.eta_plan).max(axis=0)
+    assert dev.max() < TRACKING_TOL, f"{preset}: engine eta deviates by {dev} [m, rad, rad]"
+
+
+def _limb3_newton_euler(robot, traj, res):
+    """Residuals of slider 3's and link 3's Newton-Euler equations with the engine's
+    limb-3 reactions, the engine's f3, and pmplan's kinematics (twists)."""
+    p = robot.params
+    t_, td_ = (np.asarray(v).T.reshape(-1, 7, 6) for v in robot.fn.twists(
+        traj.eta.T, traj.eta_d.T, traj.eta_dd.T))  # fmt: skip
+    FP, MP = res.limb3["P3"]
+    FA, MA = res.limb3["A3"]
+    FB, MB = res.limb3["B3"]
+    worst = np.zeros(4)
+    for k in range(traj.t.size):
+        ps = cc.body_poses(robot, traj.eta[k])
+        m = p.slider.mass
+        grav = np.array([0.0, 0.0, -p.g])
+        c = ps.com["slider3"]
+        r1 = m * td_[k, 4, :3] - (FP[k] + [res.f_engine[k, 2], 0, 0] + m * grav - FA[k])
+        r2 = MP[k] - np.cross(ps.points["A3"] - c, FA[k]) - MA[k]
+        m = p.link3.mass
+        c, R = ps.com["link3"], ps.rot["link3"]
+        inertia = R @ np.diag(p.link3.inertia) @ R.T
+        w, al = t_[k, 5, 3:], td_[k, 5, 3:]
+        r3 = m * td_[k, 5, :3] - (FA[k] - FB[k] + m * grav)
+        r4 = inertia @ al + np.cross(w, inertia @ w) - (
+            MA[k] + np.cross(ps.points["A3"] - c, FA[k])
+            - MB[k] - np.cross(ps.points["B3"] - c, FB[k])
+        )  # fmt: skip
+        worst = np.maximum(worst, [np.abs(r).max() for r in (r1, r2, r3, r4)])
+    return worst
+
+
+def test_limb3_reactions_close_newton_euler(robots, inverse, preset):
+    """The engine's P3, A3, B3 reactions (converted to MODEL.md's contract) balance
+    slider 3 and link 3: checks the sign and frame conversion of the multipliers."""
+    traj = paper_trajectory(401)
+    r = inverse[preset]
+    worst = _limb3_newton_euler(robots[preset], traj, r)
+    names = ("slider3 force", "slider3 moment", "link3 force", "link3 moment")
+    assert worst.max() < NEWTON_EULER_TOL, (
+        f"{preset}: residuals {dict(zip(names, worst, strict=True))}"
+    )
+    # joint contract: no moment in the S joint, none about the B3 revolute axis v
+    FB, MB = r.limb3["B3"]
+    v = np.array([np.asarray(robots[preset].fn.ik(e)[2])[:, 1] for e in traj.eta])
+    assert np.abs(r.limb3["A3"][1]).max() == 0.0
+    assert np.abs(np.einsum("ki,ki->k", MB, v)).max() < 1e-4, "B3 moment about its axis v"
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("pmplan.reactions") is None, reason="pmplan.reactions not built yet"
+)
+def test_limb3_reactions_agree_with_pmplan_reactions(robots, inverse, preset):
+    """P3, A3, B3 do not depend on how the redundancy is split: engine == joint_reactions."""
+    from pmplan.reactions import joint_reactions
+
+    traj = paper_trajectory(401)
+    W = joint_reactions(robots[preset], traj.eta, traj.eta_d, traj.eta_dd)
+    r = inverse[preset]
+    lines = []
+    for j in cc.LIMB3_JOINTS:
+        F, M = r.limb3[j]
+        for what, got, want in (("force", F, W[j][:, :3]), ("moment", M, W[j][:, 3:])):
+            peak = np.abs(want).max()
+            diff = np.abs(got - want).max()
+            lines.append(f"{j} {what}: max diff {diff:.3g} of peak {peak:.3g}")
+            if peak > 0:
+                assert diff < REACTION_TOL_REL * peak, f"{preset} {j} {what}: {lines[-1]}"
+            else:
+                assert diff < 1e-9, f"{preset} {j} {what}: {lines[-1]}"
+    print(f"\n{preset}: " + "; ".join(lines))
+
+
+# -------------------------------------------------------------- convergence
+def test_step_and_tolerance_convergence(robots):
+    """The difference shrinks as h^2 with the step and does not move with Newton's
+    tolerances; generalized-alpha converges to the same forces. Reported as a table."""
+    robot = robots["paper"]
+    traj = paper_trajectory(401)
+    rows = []
+    rel = []
+    for h in (2.5e-3, 1.25e-3, 6.25e-4):
+        r = cc.engine_inverse_dynamics(robot, traj, cc.EngineSettings(step=h))
+        rel.append(r.rel_max_diff)
+        rows.append(f"trapezoidal h={h:.3e}: {r.rel_max_diff:.3e}")
+    for a, b in zip(rel[:-1], rel[1:], strict=True):
+        assert H2_RATIO[0] < a / b < H2_RATIO[1], f"not h^2: {rows}"
+    loose = cc.engine_inverse_dynamics(
+        robot, traj, cc.EngineSettings(newton_rel_tol=1e-7, newton_abs_tol=1e-9)
+    )
+    rows.append(f"trapezoidal h=1.25e-3, Newton tol 1e-7/1e-9: {loose.rel_max_diff:.3e}")
+    assert abs(loose.rel_max_diff - rel[1]) < 1e-6, f"tolerance moves the result: {rows}"
+    ga = [
+        cc.engine_inverse_dynamics(
+            robot, traj, cc.EngineSettings(step=h, method="genalpha", spectral_radius=0.5)
+        )
+        for h in (1.25e-3, 6.25e-4)
+    ]
+    for h, r in zip((1.25e-3, 6.25e-4), ga, strict=True):
+        late = r.t > 0.1
+        d = np.abs(r.f_engine - r.f_model)[late].max() / r.peak
+        rows.append(f"genalpha rho=0.5 h={h:.3e}: {r.rel_max_diff:.3e} (t > 0.1 s: {d:.3e})")
+    # generalized-alpha: O(h) start-up transient (jerk jump at t=0), h^2 afterwards
+    assert 1.6 < ga[0].rel_max_diff / ga[1].rel_max_diff < 2.5, rows
+    assert ga[1].rel_max_diff < FORCE_TOL_REL, rows
+    print("\nrelative max difference |f_engine - f| / peak:\n  " + "\n  ".join(rows))
+
+
+# ------------------------------------------------------------ forward check
+def test_forward_check_follows_plan(robots, preset):
+    """pmplan's forces on free sliders: the engine's platform follows eta over 0.5 s."""
+    r = cc.engine_forward_check(robots[preset], paper_trajectory(401))
+    print(
+        f"\n{preset}: forward drift {1e3 * r.max_pos_error:.4f} mm, "
+        f"{np.degrees(r.max_ang_error):.4f} deg (h = {r.settings.step} s)"
+    )
+    assert r.max_pos_error < FORWARD_POS_TOL, f"{preset}: drift {r.max_pos_error * 1e3:.4f} mm"
+    assert r.max_ang_error < FORWARD_ANG_TOL, (
+        f"{preset}: drift {np.degrees(r.max_ang_error):.4f} deg"
+    )
+    assert np.abs(r.psi).max() < 1e-6, "loop closure keeps psi = 0"
+
+
+@pytest.mark.slow
+def test_forward_check_converges_as_h2(robots):
+    robot = robots["paper"]
+    drift = [
+        cc.engine_forward_check(
+            robot, paper_trajectory(401), cc.EngineSettings(step=h)
+        ).max_pos_error
+        for h in (2e-4, 1e-4)
+    ]
+    assert H2_RATIO[0] < drift[0] / drift[1] < H2_RATIO[1], f"drift {drift} not h^2"
+
+
+# --------------------------------------------------------------------- CLI
+def test_cli_writes_csv_plot_and_prints_largest_difference(tmp_path, capsys):
+    from pmplan.cli import main
+
+    out = tmp_path / "cc"
+    assert main(["crosscheck", "--out", str(out), "--step", "2.5e-3"]) == 0
+    printed = capsys.readouterr().out
+    assert "largest difference" in printed
+    cols = read_csv(out / "crosscheck.csv")
+    assert list(cols) == ["t", "f1", "f2", "f3", "f1_engine", "f2_engine", "f3_engine"]
+    f = np.column_stack([cols[f"f{i}"] for i in (1, 2, 3)])
+    g = np.column_stack([cols[f"f{i}_engine"] for i in (1, 2, 3)])
+    assert np.abs(f - g).max() < FORCE_TOL_REL * np.abs(f).max()
+    assert (out / "crosscheck.png").stat().st_size > 10_000
+    assert cols["t"][-1] == pytest.approx(0.5)
+
+
+def test_cli_reads_a_trajectory_csv(tmp_path, capsys):
+    from pmplan.cli import main
+    from pmplan.trajectory import write_csv
+
+    traj = quintic(np.linspace(0, 0.4, 81), [0.03, 0.0, 0.05], [0.06, 0.1, -0.05], 0.4)
+    path = tmp_path / "traj.csv"
+    write_csv(path, traj.columns())
+    robot = tmp_path / "phys.toml"
+    robot.write_text((ROOT / "problems" / "robots" / "physical.toml").read_text())
+    out = tmp_path / "cc"
+    assert (
+        main(["crosscheck", "--robot", str(robot), "--trajectory", str(path), "--out", str(out)])
+        == 0
+    )
+    cols = read_csv(out / "crosscheck.csv")
+    assert cols["t"][-1] == pytest.approx(0.4)
+    f = np.column_stack([cols[f"f{i}"] for i in (1, 2, 3)])
+    g = np.column_stack([cols[f"f{i}_engine"] for i in (1, 2, 3)])
+    assert np.abs(f - g).max() < FORCE_TOL_REL * np.abs(f).max()

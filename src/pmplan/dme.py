@@ -41,7 +41,9 @@ from __future__ import annotations
 import csv
 import math
 import os
+import tempfile
 import time
+import warnings
 import weakref
 from dataclasses import dataclass, field
 from types import SimpleNamespace
@@ -87,6 +89,8 @@ STATUS_NAMES = {
 ROOT_SINGULAR_FRACTION = 1e-10
 #: A DME index below this is treated as singular (the ellipsoid has collapsed).
 W_SINGULAR = 1e-9
+#: Batches of at least this many poses are evaluated by the JIT-compiled Function.
+JIT_MIN_POINTS = 20000
 
 _CACHE: weakref.WeakKeyDictionary[Robot, SimpleNamespace] = weakref.WeakKeyDictionary()
 
@@ -326,14 +330,51 @@ class DmeMap:
         return {name: int(np.sum(self.status == code)) for code, name in STATUS_NAMES.items()}
 
 
-def _mapped(robot: Robot, n: int, workers: int) -> ca.Function:
+#: Rows of the stacked output of the batch Function: w_T, w_R, sigma_T (3), sigma_R (2),
+#: root_args (3), rcond_Jq, det_Jq.
+_STACK = 12
+
+
+def _stacked(robot: Robot, jit: bool) -> ca.Function:
+    """dme_indices with its outputs stacked in one (12,) column, optionally compiled to
+    machine code by CasADi's JIT (the system C compiler); built once per robot. Falls back
+    (with a warning) to the virtual machine where no compiler works."""
     fns = dme_functions(robot)
-    key = (n, workers)
+    key = "_jit" if jit else "_vm"
+    if not hasattr(fns, key):
+        eta = ca.SX.sym("eta", 3)
+        expr = [ca.vertcat(*fns.dme_indices.call([eta]))]
+        fn = None
+        if jit:
+            tmp = tempfile.gettempdir() + os.sep
+            opts = {
+                "jit": True,
+                "compiler": "shell",
+                "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tmp},
+                "jit_name": "pmplan_dme_jit",
+                "jit_cleanup": True,
+            }
+            try:
+                fn = ca.Function("dme_stacked_jit", [eta], expr, ["eta"], ["out"], opts)
+            except RuntimeError as exc:  # no working C compiler
+                warnings.warn(
+                    f"CasADi JIT unavailable, DME maps run uncompiled: {exc}", stacklevel=3
+                )
+        if fn is None:
+            fn = ca.Function("dme_stacked", [eta], expr, ["eta"], ["out"])
+        setattr(fns, key, fn)
+    return getattr(fns, key)
+
+
+def _mapped(robot: Robot, n: int, workers: int, jit: bool):
+    """(mapped Function, its buffer, its trigger) for batches of n poses."""
+    fns = dme_functions(robot)
+    key = (n, workers, jit)
     if key not in fns._maps:
-        if workers > 1:
-            fns._maps[key] = fns.dme_indices.map(n, "thread", workers)
-        else:
-            fns._maps[key] = fns.dme_indices.map(n)
+        f = _stacked(robot, jit)
+        mf = f.map(n, "thread", workers) if workers > 1 else f.map(n)
+        buf, trigger = mf.buffer()
+        fns._maps[key] = (mf, buf, trigger)
     return fns._maps[key]
 
 
@@ -343,6 +384,7 @@ def evaluate_points(
     chunk: int = 8192,
     workers: int | None = None,
     reference_eta=None,
+    jit: bool | None = None,
 ) -> dict[str, np.ndarray]:
     """Batched DME at n poses, never raising for a bad pose.
 
@@ -353,28 +395,33 @@ def evaluate_points(
     rcond_Jq < SINGULAR_RCOND (both as Robot.check_poses) or where an index is below
     W_SINGULAR; beyond_singularity where det J_q has the other sign than at
     ``reference_eta`` (default: the workspace centre). Evaluated in chunks of ``chunk``
-    points through one mapped CasADi Function (``workers`` threads; default: the CPU
-    count, at most 8).
+    points through one mapped CasADi Function (``workers`` threads; default 1).
+    jit: compile the Function with the C compiler first (about 1 s once per robot, then
+    about 10 times faster); None: for JIT_MIN_POINTS points or more.
     """
     pts = np.ascontiguousarray(np.asarray(eta, dtype=float).reshape(-1, 3))
     n = pts.shape[0]
     if workers is None:
-        workers = max(1, min(8, os.cpu_count() or 1))
+        workers = 1  # threads did not pay on the 2-CPU test machine (benchmarks/bench_dme.py)
     n_chunks = max(1, math.ceil(n / max(1, chunk)))
     chunk = math.ceil(n / n_chunks)  # equal chunks: the last one needs little padding
-    fn = _mapped(robot, chunk, workers)
-    cols = [np.empty((n,)), np.empty((n,)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 3))]
-    cols += [np.empty((n,)), np.empty((n,))]
-    for s in range(0, n, chunk):
-        e = min(s + chunk, n)
-        block = pts[s:e]
-        if e - s < chunk:  # pad the last chunk with its first point
-            block = np.vstack([block, np.repeat(block[:1], chunk - (e - s), axis=0)])
-        out = fn(block.T)
-        for c, o in zip(cols, out, strict=True):
-            a = np.asarray(o)
-            c[s:e] = (a.T if a.shape[0] > 1 else a.ravel())[: e - s]
-    w_T, w_R, sig_T, sig_R, root_args, rcond, det = cols
+    if jit is None:
+        jit = n >= JIT_MIN_POINTS
+    _, buf, trigger = _mapped(robot, chunk, workers, jit)
+    out = np.empty((n_chunks * chunk, _STACK))  # column-major (12, n): row k is pose k
+    block = np.empty((chunk, 3))
+    for c in range(n_chunks):
+        s, e = c * chunk, min((c + 1) * chunk, n)
+        block[: e - s] = pts[s:e]
+        block[e - s :] = pts[s]  # pad the last chunk with its first point
+        res = out[c * chunk : (c + 1) * chunk]
+        buf.set_arg(0, memoryview(block))
+        buf.set_res(0, memoryview(res))
+        trigger()
+    out = out[:n]
+    w_T, w_R = out[:, 0], out[:, 1]
+    sig_T, sig_R, root_args = out[:, 2:5], out[:, 5:7], out[:, 7:10]
+    rcond, det = out[:, 10], out[:, 11]
     ref = robot.params.workspace.centre if reference_eta is None else reference_eta
     ref_sign = np.sign(float(dme_functions(robot).dme_indices(np.asarray(ref, float))[6]))
     g = robot.params.geometry
@@ -428,6 +475,7 @@ def dme_map(
     chunk: int = 8192,
     workers: int | None = None,
     reference_eta=None,
+    jit: bool | None = None,
 ) -> DmeMap:
     """DME indices over the grid z x theta x phi (default: the robot's workspace box).
 
@@ -446,7 +494,12 @@ def dme_map(
     Z, TH, PH = np.meshgrid(z, theta, phi, indexing="ij")
     t0 = time.perf_counter()
     res = evaluate_points(
-        robot, np.column_stack([Z.ravel(), TH.ravel(), PH.ravel()]), chunk, workers, reference_eta
+        robot,
+        np.column_stack([Z.ravel(), TH.ravel(), PH.ravel()]),
+        chunk,
+        workers,
+        reference_eta,
+        jit,
     )
     seconds = time.perf_counter() - t0
     shape = Z.shape

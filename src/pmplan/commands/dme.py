@@ -70,9 +70,7 @@ def register(sub) -> None:
         help="heights of the contour maps [m] (nearest grid heights; default 0.02 0.04 0.06 0.08)",
     )
     p.add_argument("--csv", action="store_true", help="also write every grid point as CSV")
-    p.add_argument(
-        "--workers", type=int, default=None, help="CasADi map threads (default: CPUs, max 8)"
-    )
+    p.add_argument("--workers", type=int, default=None, help="CasADi map threads (default 1)")
     p.add_argument("--out", default="results/dme", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.set_defaults(func=run)

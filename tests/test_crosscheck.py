@@ -39,6 +39,8 @@ TRACKING_TOL = 1e-5
 NEWTON_EULER_TOL = 1e-3
 #: Limb-3 reactions of the engine and of pmplan.reactions, fraction of the peak.
 REACTION_TOL_REL = 5e-3
+#: Two splits of the redundancy: actuator forces and limb-3 forces agree to this fraction.
+SPLIT_TOL_REL = 1e-5
 #: Halving the step must divide the difference by about 4 (h^2): accepted ratio range.
 H2_RATIO = (3.0, 5.0)
 
@@ -221,6 +223,32 @@ def test_limb3_reactions_agree_with_pmplan_reactions(robots, inverse, preset):
             else:
                 assert diff < 1e-9, f"{preset} {j} {what}: {lines[-1]}"
     print(f"\n{preset}: " + "; ".join(lines))
+
+
+def test_split_of_the_redundancy_does_not_matter(robots):
+    """Another relaxed B2 joint (keeping the rotation about link 2's axis), and the plain
+    revolute joint left to the engine (2 redundant constraints), give the same actuator
+    forces and limb-3 reactions (same integrator compared with same integrator)."""
+    robot = robots["paper"]
+    traj = paper_trajectory(401)
+    assert cc.model_dof(robot, traj.eta[0], "link")["redundantConstraints"] == 0
+    dof = cc.model_dof(robot, traj.eta[0], "revolute")
+    assert dof["degreeOfFreedom"] == 3 and dof["redundantConstraints"] == 2, dof
+    pairs = {
+        "link vs v (trapezoidal)": (cc.EngineSettings(), cc.EngineSettings(b2_kept_axis="link")),
+        "revolute vs v (genalpha)": (
+            cc.EngineSettings(method="genalpha"),
+            cc.EngineSettings(method="genalpha", b2_kept_axis="revolute"),
+        ),
+    }
+    for label, (sa, sb) in pairs.items():
+        a = cc.engine_inverse_dynamics(robot, traj, sa)
+        b = cc.engine_inverse_dynamics(robot, traj, sb)
+        d = np.abs(a.f_engine - b.f_engine).max() / a.peak
+        assert d < SPLIT_TOL_REL, f"{label}: forces differ by {d:.3g} of peak"
+        for j in cc.LIMB3_JOINTS:
+            F = np.abs(a.limb3[j][0] - b.limb3[j][0]).max() / np.abs(a.limb3[j][0]).max()
+            assert F < SPLIT_TOL_REL, f"{label}: {j} force differs by {F:.3g} of its peak"
 
 
 # -------------------------------------------------------------- convergence

@@ -114,7 +114,12 @@ class EngineSettings:
     transient where the motion starts with a jump in jerk, as (49) does);
     spectral_radius: generalized-alpha rho_inf (0.9 is Exudyn's default; a smaller
     value damps the start-up transient sooner); unused by "trapezoidal";
-    newton_rel_tol, newton_abs_tol: Newton's relative and absolute tolerances.
+    newton_rel_tol, newton_abs_tol: Newton's relative and absolute tolerances;
+    b2_kept_axis: the one rotation the relaxed joint at B2 keeps constrained, "v"
+    (the platform's v, default) or "link" (link 2's axis): another split of the
+    redundancy, which must leave the actuator forces and limb 3's reactions unchanged;
+    or "revolute": the plain revolute joint with its two redundant constraints, left
+    to the engine (singular Jacobian accepted; only with method "genalpha").
     """
 
     step: float = 1.25e-3
@@ -123,6 +128,7 @@ class EngineSettings:
     newton_rel_tol: float = 1e-10
     newton_abs_tol: float = 1e-12
     max_newton_iterations: int = 25
+    b2_kept_axis: str = "v"
 
     def with_changes(self, **kw) -> EngineSettings:
         """A copy with some fields replaced."""
@@ -298,7 +304,7 @@ class _Model:
 
 
 #: Generic-joint definitions: name, proximal body, distal body, point, frame, constrained axes.
-def _joint_table(poses: BodyPoses):
+def _joint_table(poses: BodyPoses, b2_kept_axis: str = "v"):
     R = poses.rot["platform"]
     u, v, w = R[:, 0], R[:, 1], R[:, 2]
     Y = np.array([0.0, 1.0, 0.0])
@@ -306,13 +312,25 @@ def _joint_table(poses: BodyPoses):
     U_frame = np.column_stack([yu, Y, u])  # x = Y x u, y = Y (slider), z = u (link)
     vwu = np.column_stack([v, w, u])
     pts = poses.points
+    if b2_kept_axis == "v":
+        B2_frame = vwu
+    elif b2_kept_axis == "link":  # keep the rotation about link 2's axis instead
+        zb = poses.rot["link2"][:, 2]
+        B2_frame = np.column_stack([zb, np.cross(u, zb), u])
+    elif b2_kept_axis == "revolute":  # the plain revolute joint: two redundant constraints
+        B2_frame = R
+    else:
+        raise ValueError(
+            f"EngineSettings.b2_kept_axis: {b2_kept_axis!r} is not 'v', 'link' or 'revolute'"
+        )
+    b2_axes = [1, 1, 1, 0, 1, 1] if b2_kept_axis == "revolute" else [1, 1, 0, 1, 0, 0]
     return [
         ("A1", "slider1", "link1", pts["A1"], U_frame, [1, 1, 1, 1, 0, 0]),
         ("A2", "slider2", "link2", pts["A2"], U_frame, [1, 1, 1, 1, 0, 0]),
         ("A3", "slider3", "link3", pts["A3"], np.eye(3), [1, 1, 1, 0, 0, 0]),
         ("B1", "link1", "platform", pts["B1"], R, [1, 1, 1, 0, 1, 1]),
         # B2: redundancy removed: free along u (z) and about w (y), u (z); keeps rotation about v
-        ("B2", "link2", "platform", pts["B2"], vwu, [1, 1, 0, 1, 0, 0]),
+        ("B2", "link2", "platform", pts["B2"], B2_frame, b2_axes),
         ("B3", "link3", "platform", pts["B3"], vwu, [1, 1, 1, 0, 1, 1]),
     ]
 
@@ -336,7 +354,7 @@ def _local_points(p) -> dict[tuple[str, str], np.ndarray]:
     return out
 
 
-def _build(robot: Robot, motion: Motion, forces=None) -> _Model:
+def _build(robot: Robot, motion: Motion, forces=None, b2_kept_axis: str = "v") -> _Model:
     """Exudyn model at motion(t0); drives on the sliders, or loads forces(t) (3,) if given."""
     exu, it, rbu = _exudyn()
     p = robot.params
@@ -409,7 +427,7 @@ def _build(robot: Robot, motion: Motion, forces=None) -> _Model:
             it.ObjectJointGeneric(markerNumbers=[m0, m1], constrainedAxes=axes)
         )
     j0_local = {"P1": None, "P2": None, "P3": None}
-    for name, b0, b1, point, frame, axes in _joint_table(poses):
+    for name, b0, b1, point, frame, axes in _joint_table(poses, b2_kept_axis):
         j0_local[name] = (b0, poses.rot[b0].T @ frame, b1, poses.rot[b1].T @ frame, axes)
         m0 = rigid_marker(b0, point, frame, name)
         m1 = rigid_marker(b1, point, frame, name)
@@ -512,6 +530,15 @@ def _settings(exu, s: EngineSettings, t0: float, t1: float, n_steps: int):
     ss.timeIntegration.newton.useModifiedNewton = True
     ss.timeIntegration.verboseMode = 0
     ss.timeIntegration.adaptiveStep = False
+    if s.b2_kept_axis == "revolute":
+        # redundant constraints: the engine's own treatment, a singular Jacobian accepted by
+        # the dense Eigen solver (Newton diverges with the default one). Index 2 fails here.
+        if s.method != "genalpha":
+            raise ValueError(
+                "b2_kept_axis='revolute' (redundant constraints) needs method='genalpha'"
+            )
+        ss.linearSolver.ignoreSingularJacobian = True
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
     ss.solution.file.write = False
     ss.solution.sensors.writePeriod = 0.5 * (t1 - t0) / n_steps
     ss.show.statistics = False
@@ -639,7 +666,7 @@ class ForwardResult:
 #: whose dot product is held at zero (Exudyn's documentation of ObjectJointGeneric).
 _ROTATION_EQUATIONS = {
     (1, 1, 1): ((2, 1), (2, 0), (0, 1)),  # z0.y1, z0.x1, x0.y1
-    (0, 1, 1): (None, (0, 1), (0, 2)),  # revolute about x: x0.y1, x0.z1
+    (0, 1, 1): (None, (0, 1), (0, 2)),  # revolute about x: x0.y1, x0.z1 (B1, B3)
     (1, 0, 0): ((1, 2), None, None),  # universal: y0.z1
     (0, 0, 0): (None, None, None),
 }
@@ -706,7 +733,7 @@ def engine_inverse_dynamics(
     settings = settings or EngineSettings()
     motion = _as_motion(traj)
     robot.check_poses(motion.eta)
-    model = _build(robot, motion)
+    model = _build(robot, motion, b2_kept_axis=settings.b2_kept_axis)
     mbs = model.mbs
     for i, d in enumerate(model.drives):
         model.sensors[f"f{i + 1}"] = mbs.AddSensor(
@@ -782,7 +809,7 @@ def engine_forward_check(
             cache[t] = f
         return f
 
-    model = _build(robot, motion, forces=forces)
+    model = _build(robot, motion, forces=forces, b2_kept_axis=settings.b2_kept_axis)
     _add_platform_sensors(model)
     n = _run(model, settings, motion, quiet)
     t = np.linspace(motion.t0, motion.t1, n + 1)
@@ -811,16 +838,16 @@ def engine_forward_check(
     )
 
 
-def model_dof(robot: Robot, eta) -> dict:
-    """Exudyn's count of the model with drives at pose eta (3,): degreeOfFreedom and
-    redundantConstraints of the system without drives (3 and 0 expected), via SVD."""
+def model_dof(robot: Robot, eta, b2_kept_axis: str = "v") -> dict:
+    """Exudyn's count of the model at pose eta (3,), without drives: degreeOfFreedom
+    and redundantConstraints (3 and 0 expected), by SVD of the constraint Jacobian."""
     exu, _, _ = _exudyn()
     eta = np.asarray(eta, float)
     traj = Trajectory(
         t=np.array([0.0, 1.0]), eta=np.vstack([eta, eta]),
         eta_d=np.zeros((2, 3)), eta_dd=np.zeros((2, 3)),
     )  # fmt: skip
-    model = _build(robot, Motion(traj), forces=lambda t: np.zeros(3))
+    model = _build(robot, Motion(traj), forces=lambda t: np.zeros(3), b2_kept_axis=b2_kept_axis)
     with _quiet_stdout():
         model.mbs.Assemble()
         out = exu.solver.ComputeSystemDegreeOfFreedom(model.mbs, useSVD=True)

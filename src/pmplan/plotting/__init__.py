@@ -13,7 +13,12 @@ from .common import save_figure  # noqa: E402
 from .crosscheck import plot_crosscheck  # noqa: E402, F401
 from .dme import plot_dme_global, plot_dme_maps  # noqa: E402
 from .forces import plot_forces  # noqa: E402
-from .model import plot_benchmark, plot_mechanism, plot_parasitic  # noqa: E402, F401
+from .model import (  # noqa: E402, F401
+    plot_benchmark,
+    plot_forces_vs_paper,
+    plot_mechanism,
+    plot_parasitic,
+)
 from .reactions import plot_deformation, plot_reactions  # noqa: E402, F401
 
 __all__ = ["plot_dme_global", "plot_dme_maps", "plot_forces", "save_figure"]

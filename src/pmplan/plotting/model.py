@@ -84,3 +84,23 @@ def plot_benchmark(names, single_us, batched_us, instructions, title: str = ""):
     if title:
         fig.suptitle(title, fontsize=10)
     return fig
+
+
+def plot_forces_vs_paper(t, f, f_static, paper_peaks, title: str = ""):
+    """Forces f (n, 3) [N] along a trajectory, their static part f_static (n, 3) dashed,
+    and the paper's peak |f_i| (3,) [N] as dotted lines of the same colour, at the
+    sign of the model's peak."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for i, c in enumerate(("C0", "C1", "C2")):
+        ax.plot(t, f[:, i], color=c, label=f"f{i + 1} model")
+        ax.plot(t, f_static[:, i], "--", color=c, lw=1, label=f"f{i + 1} static part")
+        k = int(np.argmax(np.abs(f[:, i])))
+        ax.axhline(np.sign(f[k, i]) * paper_peaks[i], color=c, ls=":", lw=1.2)
+    ax.plot([], [], "k:", label="paper's peaks (Sec. 5)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("actuator force [N]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=3, loc="center right")
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig

@@ -325,3 +325,14 @@ def test_cli_writes_documented_files(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert sum(summary["points"].values()) == 75
     assert main(["dme", "--nz", "0", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_jit_compiled_batches_match_the_virtual_machine(robot):
+    """The C-compiled batch Function (used for large grids) gives the same numbers."""
+    pts = random_poses(robot, 16, seed=8)
+    vm = dme.evaluate_points(robot, pts, jit=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # no compiler: falls back to the VM, still equal
+        jit = dme.evaluate_points(robot, pts, jit=True)
+    for key in ("w_T", "w_R", "sigma_T", "sigma_R", "status"):
+        np.testing.assert_allclose(jit[key], vm[key], rtol=1e-12, err_msg=f"JIT vs VM: {key}")

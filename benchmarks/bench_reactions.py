@@ -1,0 +1,85 @@
+"""Benchmark of the joint reactions: the structural elimination against a 44 x 44 solve.
+
+Measured side by side in one run, medians of repeated runs, time per state:
+- "reactions paper" / "reactions energy": reaction_functions(robot, c).reactions
+  (every wrench, f, deformation: one 8 x 8 symbolic solve after the body-by-body elimination);
+- "deformation paper": the planner's Function (deflection, twist only);
+- "44x44 numpy": rigid_system (A, b, C, c) then numpy.linalg.solve of the stacked
+  44 x 44 system per state (the paper's formulation solved numerically);
+- "NOC forces": robot.fn.inverse_dynamics, for scale.
+Batched: Function.map(N) on (3, N) inputs. Run: `.venv/bin/python benchmarks/bench_reactions.py`.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from pmplan import Robot
+from pmplan.params import PhysicalConsistencyWarning
+from pmplan.reactions import reaction_functions
+
+ROOT = Path(__file__).resolve().parents[1]
+N_BATCH = 5_000
+REPEATS = 7
+
+
+def _median_time(fn, repeats: int = REPEATS) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        robot = Robot.from_file(ROOT / "problems" / "robots" / "paper.toml")
+    rng = np.random.default_rng(0)
+    ws = robot.params.workspace
+    c, h = ws.centre, 0.4 * (ws.upper - ws.lower)
+    eta = (c + rng.uniform(-1, 1, (N_BATCH, 3)) * h).T
+    eta_d = rng.normal(size=(3, N_BATCH)) * np.array([[0.2], [1.3], [1.3]])
+    eta_dd = rng.normal(size=(3, N_BATCH)) * np.array([[1.5], [10.0], [10.0]])
+    paper, energy = reaction_functions(robot, "paper"), reaction_functions(robot, "energy")
+    cases = {
+        "reactions paper": paper.reactions,
+        "reactions energy": energy.reactions,
+        "deformation paper": paper.deformation,
+        "NOC forces": robot.fn.inverse_dynamics,
+    }
+    maps = {k: f.map(N_BATCH) for k, f in cases.items()}
+    rs_map = paper.rigid_system.map(N_BATCH)
+
+    def numpy_44():
+        A, b, C, cc = (np.asarray(v) for v in rs_map(eta, eta_d, eta_dd))
+        A = A.reshape(42, N_BATCH, 44).transpose(1, 0, 2)
+        C = C.reshape(2, N_BATCH, 44).transpose(1, 0, 2)
+        K = np.concatenate([A, C], axis=1)
+        rhs = np.concatenate([b.T, cc.T], axis=1)[..., None]
+        return np.linalg.solve(K, rhs)
+
+    rows = []  # each case timed in turn, REPEATS times, medians
+    for name, m in maps.items():
+        t = _median_time(lambda m=m: m(eta, eta_d, eta_dd))
+        rows.append((name, cases[name].n_instructions(), t / N_BATCH))
+    t44 = _median_time(numpy_44) / N_BATCH
+    rows.append(("44x44 numpy", paper.rigid_system.n_instructions(), t44))
+    ref = {r[0]: r[2] for r in rows}["NOC forces"]
+    print(f"{'case':20s}{'instructions':>14s}{'us/state (map)':>16s}{'x NOC':>8s}")
+    for name, n, t in rows:
+        print(f"{name:20s}{n:14d}{1e6 * t:16.2f}{t / ref:8.2f}")
+    # agreement of the elimination and the 44 x 44 solve (paper compatibility)
+    x = numpy_44()[:, 41:44, 0]
+    f = np.asarray(maps["reactions paper"](eta, eta_d, eta_dd)[1]).T
+    print(f"max |f (elimination) - f (44x44)| = {np.abs(f - x).max():.2e} N")
+
+
+if __name__ == "__main__":
+    main()

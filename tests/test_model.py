@@ -34,7 +34,7 @@ TOL_POWER = 1e-6
 TOL_EXACT = 1e-9
 #: Finite-difference steps: positions/rotations in eta [m or rad], time [s].
 H_SPACE = 1e-4
-H_TIME = 1e-5
+H_TIME = 1e-4
 
 
 def _load(name: str) -> Robot:
@@ -290,9 +290,13 @@ def _power_balance(robot, traj_at, t: np.ndarray, what: str) -> float:
     eta, eta_d, eta_dd = traj_at(t)
     f = robot.actuation_forces(eta, eta_d, eta_dd)
     q_d = robot.actuator_velocities(eta, eta_d)
-    ep, edp, _ = traj_at(t + H_TIME)
-    em, edm, _ = traj_at(t - H_TIME)
-    dE = (_energy(robot, ep, edp) - _energy(robot, em, edm)) / (2 * H_TIME)
+
+    def central(h):
+        ep, edp, _ = traj_at(t + h)
+        em, edm, _ = traj_at(t - h)
+        return (_energy(robot, ep, edp) - _energy(robot, em, edm)) / (2 * h)
+
+    dE = (4 * central(H_TIME / 2) - central(H_TIME)) / 3  # Richardson: O(h^4)
     power = np.sum(f * q_d, axis=1)
     scale = np.sum(np.abs(f * q_d), axis=1) + 1e-9
     err = np.abs(power - dE) / scale
@@ -310,7 +314,7 @@ def test_power_balance_paper_trajectory(robot):
         tr = quintic(t, start, end, dur)
         return tr.eta, tr.eta_d, tr.eta_dd
 
-    _power_balance(robot, at, np.linspace(0.01, 0.49, 97), "trajectory (49)")
+    _power_balance(robot, at, np.linspace(0.005, 0.495, 99), "trajectory (49)")
 
 
 def test_power_balance_random_smooth_trajectories(robot):

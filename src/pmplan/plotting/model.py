@@ -79,7 +79,7 @@ def plot_benchmark(names, single_us, batched_us, instructions, title: str = ""):
     axes[1].bar(x, instructions, 0.5, color="C2")
     axes[1].set_ylabel("n_instructions()")
     for ax in axes:
-        ax.set_xticks(x, names, fontsize=8)
+        ax.set_xticks(x, names, fontsize=8, rotation=30, ha="right")
         ax.grid(True, axis="y", alpha=0.3)
     if title:
         fig.suptitle(title, fontsize=10)
@@ -100,7 +100,7 @@ def plot_forces_vs_paper(t, f, f_static, paper_peaks, title: str = ""):
     ax.set_xlabel("t [s]")
     ax.set_ylabel("actuator force [N]")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=3, loc="center right")
+    ax.legend(fontsize=7, ncol=2, loc="lower right")
     if title:
         ax.set_title(title, fontsize=10)
     return fig

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -162,7 +163,7 @@ def test_indices_in_unit_interval_and_rotation_rank_two(robot):
             err_msg=f"omega_z != -tan(theta) omega_x at {eta}",
         )
         n = np.array([np.sin(eta[1]), 0.0, np.cos(eta[1])])
-        assert abs(abs(el.normal_R @ n) - 1) < 1e-12, f"normal_R {el.normal_R} at {eta}"
+        assert abs(el.normal_R @ n - 1) < 1e-12, f"normal_R {el.normal_R} at {eta}"
         assert np.linalg.norm(el.A_R @ n) < 1e-10 * np.linalg.norm(el.A_R), "A_R n != 0"
         assert abs(el.directions_R.T @ n).max() < 1e-10, "rotational axes leave the plane"
 
@@ -336,3 +337,22 @@ def test_jit_compiled_batches_match_the_virtual_machine(robot):
         jit = dme.evaluate_points(robot, pts, jit=True)
     for key in ("w_T", "w_R", "sigma_T", "sigma_R", "status"):
         np.testing.assert_allclose(jit[key], vm[key], rtol=1e-12, err_msg=f"JIT vs VM: {key}")
+
+
+def test_indices_invariant_under_uniform_mass_scaling(robot):
+    """Every mass and inertia times 3: M~ triples, the singular values with it, w does not move."""
+    p = robot.params
+    bodies = {n: getattr(p, n) for n in ("slider", "link12", "link3", "platform")}
+    heavy = Robot(
+        p.with_changes(
+            **{
+                n: replace(b, mass=3 * b.mass, inertia=tuple(3 * i for i in b.inertia))
+                for n, b in bodies.items()
+            }
+        )
+    )
+    for eta in random_poses(robot, 4, seed=9):
+        a, b = dme.dme_ellipsoids(robot, eta), dme.dme_ellipsoids(heavy, eta)
+        np.testing.assert_allclose(b.sigma_T, 3 * a.sigma_T, rtol=1e-10, err_msg=f"sigma_T {eta}")
+        np.testing.assert_allclose(b.sigma_R, 3 * a.sigma_R, rtol=1e-10, err_msg=f"sigma_R {eta}")
+        np.testing.assert_allclose([b.w_T, b.w_R], [a.w_T, a.w_R], rtol=1e-10, err_msg=f"w {eta}")

@@ -158,7 +158,7 @@ def _build(robot: Robot) -> SimpleNamespace:
     A_T = M_t @ inverse_3x3(J_T)[0]
     # J~_R has rank 2 and its range is that of K_p's angular rows (omega = J_R q_d):
     # with n the unit normal of that range, J_R^+ = J_R^T (J_R J_R^T + n n^T)^-1 exactly.
-    n_R = ca.cross(K_p[3:, 1], K_p[3:, 2])
+    n_R = ca.cross(K_p[3:, 2], K_p[3:, 1])  # (sin theta, 0, cos theta) for R_Y R_X
     n_R = n_R / ca.norm_2(n_R)
     J_R_pinv = J_R.T @ inverse_3x3(J_R @ J_R.T + n_R @ n_R.T)[0]
     A_R = M_t @ J_R_pinv

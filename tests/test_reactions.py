@@ -16,10 +16,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from scipy.linalg import null_space
 from scipy.optimize import brentq
 
 from pmplan import Robot, SingularPoseError
-from pmplan.dynamics import body_inertias
+from pmplan.cli import main
+from pmplan.dynamics import body_inertias, body_terms
+from pmplan.kinematics import closed_form_pose
 from pmplan.params import PhysicalConsistencyWarning
 from pmplan.reactions import (
     COMPATIBILITY,
@@ -27,12 +30,13 @@ from pmplan.reactions import (
     JOINT_NAMES,
     _cantilever,
     _complementary_energy,
+    _required_wrenches,
     deformation,
     joint_reactions,
     reaction_functions,
     solve_reactions,
 )
-from pmplan.trajectory import paper_trajectory, quintic
+from pmplan.trajectory import paper_trajectory, quintic, read_csv
 
 ROBOTS = Path(__file__).resolve().parents[1] / "problems" / "robots"
 PRESETS = ("paper", "physical")
@@ -384,9 +388,6 @@ def test_static_mirror_symmetry():
 
 
 def test_cli_reactions_writes_csv_plots_and_warns_of_the_singularity(tmp_path, capsys):
-    from pmplan.cli import main
-    from pmplan.trajectory import read_csv
-
     out = tmp_path / "rx"
     assert main(["reactions", "--samples", "41", "--out", str(out)]) == 0
     err = capsys.readouterr().err
@@ -399,3 +400,51 @@ def test_cli_reactions_writes_csv_plots_and_warns_of_the_singularity(tmp_path, c
     assert main(["reactions", "--samples", "11", "--out", str(out)]) == 2, (
         "overwrote without --force"
     )
+
+
+def test_energy_solution_minimizes_complementary_energy(robot):
+    """Menabrea: among all solutions of the rigid system (the energy solution plus the
+    numerical null space of the 42 x 44 matrix, independent of the analytic modes used
+    in the solve), the energy solution has the least complementary energy of links 1, 2."""
+    p = robot.params
+    e, ed, edd = (ca.SX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
+    WB = ca.SX.sym("WB", 6, 2)
+    pose = closed_form_pose(e, p)
+    req = _required_wrenches(body_terms(pose, e, ed, p), ed, edd, p.g)
+    U = sum(
+        _complementary_energy(
+            p, pose.frames[f"link{i}"], *req[f"link{i}"], WB[:3, i - 1], WB[3:, i - 1]
+        )
+        for i in (1, 2)
+    )
+    U_fn = ca.Function("U", [e, ed, edd, WB], [U])
+    fns = reaction_functions(robot, "energy")
+    eta, eta_d, eta_dd = random_states(robot, 3, seed=8, det_min=0.0)
+    row, _, col = _scaling(robot)
+    b1, b2 = slice(9, 14), slice(23, 28)  # lambda_B1, lambda_B2 in the 44 unknowns
+    rng = np.random.default_rng(9)
+    for k in range(3):
+        A = np.asarray(fns.rigid_system(eta[k], eta_d[k], eta_dd[k])[0])
+        N = col[:, None] * null_space(row[:, None] * A * col[None, :])
+        assert N.shape[1] == 2
+        R = solve_reactions(robot, eta[k], eta_d[k], eta_dd[k], "energy")
+        x = _lambda_from_wrenches(robot, eta[k], R.wrenches, R.f)
+        pose = robot.inverse_kinematics(eta[k])
+        _, v, w = pose.rotation.T
+
+        def energy(xx, k=k, v=v, w=w):
+            W = np.column_stack([np.r_[xx[s][:3], xx[s][3] * v + xx[s][4] * w] for s in (b1, b2)])
+            return float(U_fn(eta[k], eta_d[k], eta_dd[k], W))
+
+        U0 = energy(x)
+        scale = np.abs(x[b1]).max()
+        for _ in range(4):
+            n = N @ rng.normal(size=2)
+            n *= 1e-3 * scale / np.abs(n).max()
+            up, down = energy(x + n), energy(x - n)
+            assert up > U0 and down > U0, f"not a minimum at state {k}: {down}, {U0}, {up}"
+            # stationary: the first-order change is negligible against the second-order one
+            assert abs(up - down) < 1e-6 * (up + down - 2 * U0) + 1e-30, (
+                up - down,
+                up + down - 2 * U0,
+            )

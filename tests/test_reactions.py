@@ -448,3 +448,38 @@ def test_energy_solution_minimizes_complementary_energy(robot):
                 up - down,
                 up + down - 2 * U0,
             )
+
+
+def test_bad_pose_and_shapes_raise():
+    from pmplan import UnreachablePoseError
+
+    robot = _load("paper")
+    z = np.zeros(3)
+    with pytest.raises(UnreachablePoseError, match="unreachable"):
+        joint_reactions(robot, [0.2, 0.0, 0.0], z, z)
+    with pytest.raises(ValueError, match="eta_d"):
+        deformation(robot, [0.05, 0.0, 0.0], np.zeros(4), z)
+    with pytest.raises(ValueError, match="compatibility"):
+        reaction_functions(robot, "exact")
+
+
+def test_functions_differentiate_for_the_planner():
+    """The planner's use: MX calls and their jacobians; d(deflection)/d(eta_dd) against
+    central differences."""
+    robot = _load("paper")
+    fn = reaction_functions(robot, "energy").deformation
+    e, ed, edd = (ca.MX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
+    J = ca.Function("J", [e, ed, edd], [ca.jacobian(fn(e, ed, edd)[0], edd)])
+    x = (np.array([0.05, 0.05, -0.08]), np.array([0.1, 0.5, -0.3]), np.array([1.0, 4.0, -2.0]))
+    h = 1e-3
+    fd = np.column_stack(
+        [
+            (
+                np.asarray(fn(x[0], x[1], x[2] + h * d)[0])
+                - np.asarray(fn(x[0], x[1], x[2] - h * d)[0])
+            ).ravel()
+            / (2 * h)
+            for d in np.eye(3)
+        ]
+    )
+    np.testing.assert_allclose(np.asarray(J(*x)), fd, rtol=1e-6, atol=1e-15)

@@ -251,6 +251,38 @@ def test_split_of_the_redundancy_does_not_matter(robots):
             assert F < SPLIT_TOL_REL, f"{label}: {j} force differs by {F:.3g} of its peak"
 
 
+# ------------------------------------------------- along the planner's solution
+MIN_FORCE = ROOT / "problems" / "paper_min_force.toml"
+
+
+@pytest.fixture(scope="module")
+def min_force_trajectory():
+    import pmplan
+
+    if not (hasattr(pmplan, "load_problem") and hasattr(pmplan, "solve")):
+        pytest.skip("planner not available yet (pmplan.load_problem / pmplan.solve)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = pmplan.solve(pmplan.load_problem(MIN_FORCE))
+    return result.trajectory
+
+
+def test_forces_agree_along_min_force_solution(robots, preset, min_force_trajectory):
+    """The solution of paper_min_force (dense grid), checked with both presets' engines."""
+    r = cc.engine_inverse_dynamics(robots[preset], min_force_trajectory)
+    err = np.abs(r.f_engine - r.f_model)
+    k = np.unravel_index(np.argmax(err), err.shape)
+    print(
+        f"\n{preset} along paper_min_force: max |f_engine - f| = {err.max():.3e} N = "
+        f"{r.rel_max_diff:.2e} of peak {r.peak:.1f} N"
+    )
+    assert r.rel_max_diff < FORCE_TOL_REL, (
+        f"{preset}: forces differ by {err.max():.3g} N at t={r.t[k[0]]:.4f} s, f{k[1] + 1}"
+    )
+    dev = np.abs(r.eta_engine - r.eta_plan).max()
+    assert dev < TRACKING_TOL, f"{preset}: engine eta deviates by {dev:.3g}"
+
+
 # -------------------------------------------------------------- convergence
 def test_step_and_tolerance_convergence(robots):
     """The difference shrinks as h^2 with the step and does not move with Newton's

@@ -21,9 +21,11 @@ value, w_T = sigma_T,min / sigma_T,max and w_R = sigma_R,2 / sigma_R,1, in (0, 1
 T^T w_CS = J_q^T that contradicts its own eq. (45), f~ = J_q^-T M_eta K_p^+ t_p_d, whereas
 MODEL.md's reading reproduces it: M~ J~^+ = J_q^-T M_eta K_p^+.)
 
-The singular values are computed inside CasADi in closed form (invariants of
-A^T A: a trigonometric cubic for A_T, a quadratic for A_R, whose third eigenvalue is
-zero), so that one Function evaluates whole grids through ``map``. The
+The singular values are computed inside CasADi in closed form from the invariants of
+A^T A, formed on A itself (|A|_F^2, the sum of squared 2 x 2 minors, det(A)^2) so that
+they keep their relative accuracy near singularities: a trigonometric cubic for A_T, a
+quadratic for A_R (whose third singular value is zero). One Function thus evaluates whole
+grids through ``map`` (large grids through a JIT-compiled copy, see evaluate_points). The
 ellipsoids' directions use numpy's SVD of the same matrices (one pose at a time).
 
 Functions (``dme_functions(robot)``, built once per robot and cached):
@@ -66,8 +68,11 @@ __all__ = [
     "dme_functions",
     "dme_indices",
     "dme_map",
+    "evaluate_points",
     "load_dme_map",
     "save_dme_map",
+    "write_global_csv",
+    "write_map_csv",
 ]
 
 #: Grid point status codes of a DmeMap.
@@ -75,8 +80,8 @@ STATUS_OK = 0
 STATUS_UNREACHABLE = 1
 STATUS_SINGULAR = 2
 #: det J_q has the other sign than at the reference pose (the workspace centre): the
-#: point is separated from it by a parallel singularity (det J_q = 0) and cannot be
-#: reached from it by a controlled motion; its indices belong to another aspect.
+#: point is separated from it by a parallel singularity (det J_q = 0): every path to it
+#: crosses one, where the actuators lose control of the platform.
 STATUS_BEYOND_SINGULARITY = 3
 STATUS_NAMES = {
     STATUS_OK: "ok",
@@ -397,7 +402,8 @@ def evaluate_points(
     ``reference_eta`` (default: the workspace centre). Evaluated in chunks of ``chunk``
     points through one mapped CasADi Function (``workers`` threads; default 1).
     jit: compile the Function with the C compiler first (about 1 s once per robot, then
-    about 10 times faster); None: for JIT_MIN_POINTS points or more.
+    about 10 times faster); None: for JIT_MIN_POINTS points or more. The mapped Functions
+    and their I/O buffers are cached per robot: not for concurrent calls on one robot.
     """
     pts = np.ascontiguousarray(np.asarray(eta, dtype=float).reshape(-1, 3))
     n = pts.shape[0]

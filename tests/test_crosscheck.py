@@ -147,6 +147,16 @@ def test_forces_agree_along_paper_trajectory(inverse, preset):
     assert r.t.size == r.n_steps + 1 and np.isclose(r.t[-1], 0.5)
 
 
+def test_trajectory_starting_in_motion(robots):
+    """(49) from t = 0.1 s, moving and accelerating: the engine gets a run-in from rest
+    (its initial accelerations assume drives without acceleration) and still agrees."""
+    traj = quintic(np.linspace(0.1, 0.45, 141), PAPER_START, PAPER_END, 0.5)
+    r = cc.engine_inverse_dynamics(robots["physical"], traj)
+    assert r.t[0] == pytest.approx(0.1) and r.t[-1] == pytest.approx(0.45)
+    assert r.rel_max_diff < FORCE_TOL_REL, f"moving start: {r.rel_max_diff:.3g} of peak"
+    assert np.abs(r.eta_engine - r.eta_plan).max() < TRACKING_TOL
+
+
 def test_engine_platform_follows_the_plan(inverse, preset):
     """Sliders on pmplan's q(t): the engine's platform has pmplan's eta (kinematics check)."""
     r = inverse[preset]

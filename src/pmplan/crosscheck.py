@@ -10,8 +10,12 @@ the initial state, the pose and body velocities at t0.
 
 Inverse dynamics, as a multibody code does it: each slider is driven along its
 rail by a coordinate constraint q_i(t) - q_i(t0) on its node's displacement; the
-engine integrates the differential-algebraic system (generalized-alpha, index 3)
-and the actuator force along +rail is minus that constraint's Lagrange multiplier.
+engine integrates the differential-algebraic system (by default the trapezoidal
+rule with velocity-level constraints; generalized-alpha at index 3 on request) and
+the actuator force along +rail is minus that constraint's Lagrange multiplier.
+A trajectory that does not start at rest gets a short run-in from rest
+(``_with_run_in``), since the engine's initial accelerations assume drives that
+start without acceleration.
 The forward check removes the drives, applies pmplan's forces to the free sliders
 as coordinate loads and integrates; the platform must follow the planned eta.
 
@@ -550,9 +554,9 @@ def _n_steps(motion: Motion, step: float) -> int:
     return max(1, int(math.ceil((motion.t1 - motion.t0) / step - 1e-9)))
 
 
-def _run(model: _Model, settings: EngineSettings, motion: Motion, quiet: bool) -> int:
+def _run(model: _Model, settings: EngineSettings, motion: Motion, quiet: bool, n=None) -> int:
     exu, _, _ = _exudyn()
-    n = _n_steps(motion, settings.step)
+    n = n or _n_steps(motion, settings.step)
     ss = _settings(exu, settings, motion.t0, motion.t1, n)
     with _quiet_stdout() if quiet else contextlib.nullcontext():
         model.mbs.Assemble()
@@ -707,6 +711,38 @@ def _limb3_reactions(model: _Model, t: np.ndarray) -> dict[str, tuple[np.ndarray
     return out
 
 
+#: Run-in before a trajectory that does not start at rest [s] (see _with_run_in).
+RUN_IN = 0.05
+
+
+def _with_run_in(robot: Robot, motion: Motion, h: float) -> tuple[Motion, int]:
+    """The motion to prescribe in the engine, and the number of run-in steps of size h.
+
+    Exudyn's initial accelerations assume that prescribed offsets start without
+    acceleration; a trajectory that starts moving or accelerating would leave a
+    persistent start-up error in the multipliers (50 N for (49) started at 0.1 s).
+    Such a trajectory gets a run-in of about RUN_IN seconds: the quintic Hermite
+    segment from rest at eta_a = eta0 - eta_d0 T/2 + eta_dd0 T^2/12 to the state at
+    t0, so the engine starts at rest; results are reported from t0 on.
+    """
+    eta0, eta_d0, eta_dd0 = motion(motion.t0)
+    if not (np.any(eta_d0 != 0.0) or np.any(eta_dd0 != 0.0)):
+        return motion, 0
+    n_pre = max(1, int(math.ceil(RUN_IN / h - 1e-9)))
+    T = n_pre * h
+    eta_a = eta0 - eta_d0 * T / 2 + eta_dd0 * T**2 / 12
+    ext = Motion(
+        Trajectory(
+            t=np.concatenate([[motion.t0 - T], motion.t]),
+            eta=np.vstack([eta_a, motion.eta]),
+            eta_d=np.vstack([np.zeros(3), motion.eta_d]),
+            eta_dd=np.vstack([np.zeros(3), motion.eta_dd]),
+        )
+    )
+    robot.check_poses(np.array([ext(t)[0] for t in np.linspace(ext.t0, motion.t0, 21)]))
+    return ext, n_pre
+
+
 def _as_motion(traj) -> Motion:
     return traj if isinstance(traj, Motion) else Motion(traj)
 
@@ -724,16 +760,19 @@ def engine_inverse_dynamics(
 ) -> InverseResult:
     """Exudyn's actuator forces along a trajectory, with pmplan's beside them.
 
-    traj: a Trajectory (or Motion); settings: EngineSettings (default h = 1.25 ms,
-    rho_inf = 0.5); quiet: silence Exudyn's console output (its warnings on the
-    paper preset's inertias, which violate the triangle inequality but are used as
-    given). Raises CrosscheckError if the engine fails.
+    traj: a Trajectory (or Motion); settings: EngineSettings (default: trapezoidal,
+    index 2, h = 1.25 ms, rounded so that it divides the duration); quiet: silence
+    Exudyn's console output. Returns an InverseResult on the engine's step grid
+    over [t0, t1]. Raises PoseError for a bad pose, CrosscheckError if the engine fails.
     """
     exu, it, _ = _exudyn()
     settings = settings or EngineSettings()
     motion = _as_motion(traj)
     robot.check_poses(motion.eta)
-    model = _build(robot, motion, b2_kept_axis=settings.b2_kept_axis)
+    n_main = _n_steps(motion, settings.step)
+    h = (motion.t1 - motion.t0) / n_main
+    engine_motion, n_pre = _with_run_in(robot, motion, h)
+    model = _build(robot, engine_motion, b2_kept_axis=settings.b2_kept_axis)
     mbs = model.mbs
     for i, d in enumerate(model.drives):
         model.sensors[f"f{i + 1}"] = mbs.AddSensor(
@@ -767,8 +806,10 @@ def engine_inverse_dynamics(
                 )
             )
     _add_platform_sensors(model)
-    n = _run(model, settings, motion, quiet)
-    t = np.linspace(motion.t0, motion.t1, n + 1)
+    _run(model, settings, engine_motion, quiet, n=n_pre + n_main)
+    n = n_main
+    t = engine_motion.t0 + h * np.arange(n_pre, n_pre + n_main + 1)
+    t[-1] = motion.t1
     f_engine = -np.column_stack([_stored(mbs, model.sensors[f"f{i}"], t)[:, 0] for i in (1, 2, 3)])
     eta_engine, _ = _platform_eta(model, t)
     f_model, eta_plan = _model_forces(robot, motion, t)

@@ -391,3 +391,14 @@ def test_cli_reads_a_trajectory_csv(tmp_path, capsys):
     f = np.column_stack([cols[f"f{i}"] for i in (1, 2, 3)])
     g = np.column_stack([cols[f"f{i}_engine"] for i in (1, 2, 3)])
     assert np.abs(f - g).max() < FORCE_TOL_REL * np.abs(f).max()
+
+
+def test_cli_bad_arguments_are_named(tmp_path, capsys):
+    from pmplan.cli import main
+
+    assert main(["crosscheck", "--step", "0", "--out", str(tmp_path / "a")]) == 2
+    assert "--step" in capsys.readouterr().err
+    missing = tmp_path / "none.csv"
+    assert main(["crosscheck", "--trajectory", str(missing), "--out", str(tmp_path / "b")]) == 2
+    assert "none.csv" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

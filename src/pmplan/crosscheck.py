@@ -64,6 +64,8 @@ from .robot import Robot
 from .trajectory import Trajectory
 
 __all__ = [
+    "LIMB3_JOINTS",
+    "CrosscheckError",
     "EngineSettings",
     "InverseResult",
     "ForwardResult",

@@ -55,6 +55,10 @@ def run(args) -> int:
 
     if not args.step > 0:
         raise ConfigError("<command line>", "--step", args.step, "must be positive [s]")
+    if not 0.0 <= args.spectral_radius <= 1.0:
+        raise ConfigError(
+            "<command line>", "--spectral-radius", args.spectral_radius, "must be in [0, 1]"
+        )
     robot = Robot.from_file(robot_path(args.robot))
     if args.trajectory:
         traj = read_trajectory(args.trajectory)

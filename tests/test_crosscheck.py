@@ -147,6 +147,23 @@ def test_forces_agree_along_paper_trajectory(inverse, preset):
     assert r.t.size == r.n_steps + 1 and np.isclose(r.t[-1], 0.5)
 
 
+def test_forces_agree_along_random_motions(robots, preset):
+    """Seeded random rest-to-rest quintics between workspace poses, 0.3-0.8 s."""
+    ws = robots[preset].params.workspace
+    rng = np.random.default_rng(2024)
+    lo = 0.9 * ws.lower + 0.1 * ws.centre
+    hi = 0.9 * ws.upper + 0.1 * ws.centre
+    for _ in range(3):
+        a, b = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        T = float(rng.uniform(0.3, 0.8))
+        traj = quintic(np.linspace(0.0, T, 121), a, b, T)
+        r = cc.engine_inverse_dynamics(robots[preset], traj)
+        assert r.rel_max_diff < FORCE_TOL_REL, (
+            f"{preset}: {a} -> {b} in {T:.3f} s: forces differ by {r.rel_max_diff:.3g} of peak"
+        )
+        assert np.abs(r.eta_engine - r.eta_plan).max() < TRACKING_TOL
+
+
 def test_trajectory_starting_in_motion(robots):
     """(49) from t = 0.1 s, moving and accelerating: the engine gets a run-in from rest
     (its initial accelerations assume drives without acceleration) and still agrees."""

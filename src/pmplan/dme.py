@@ -182,14 +182,14 @@ def _build(robot: Robot) -> SimpleNamespace:
     matrices = ca.Function(
         "dme_matrices",
         [eta],
-        [M_t, J_t, A_T, A_R, n_R],
+        ca.cse([M_t, J_t, A_T, A_R, n_R]),
         E,
         ["M_tilde", "J_tilde", "A_T", "A_R", "n_R"],
     )
     indices = ca.Function(
         "dme_indices",
         [eta],
-        [w_T, w_R, sig_T, sig_R, root_args, rcond, det_Jq],
+        ca.cse([w_T, w_R, sig_T, sig_R, root_args, rcond, det_Jq]),  # shared subexpressions
         E,
         ["w_T", "w_R", "sigma_T", "sigma_R", "root_args", "rcond_Jq", "det_Jq"],
     )

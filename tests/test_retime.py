@@ -267,3 +267,42 @@ def test_retime_command_writes_the_solve_columns(tmp_path):
     assert (out / "retime.png").stat().st_size > 10_000
     # An existing output is kept without --force.
     assert main(["retime", str(PROBLEM), "--out", str(out)]) == 2
+
+
+#: The min-time OCP on the same path and toppra agree within this (the issue's 1 %).
+TOL_PLANNER = 1e-2
+#: Collocation intervals of the path-constrained OCP (measured 0.5 % above the optimum at 200).
+PLANNER_INTERVALS = 200
+
+
+@pytest.mark.slow
+def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
+    """Min-time OCP with eta = path(s) (s a state) vs toppra; the OCP with the path free."""
+    import dataclasses
+
+    import pmplan
+
+    solve = getattr(pmplan, "solve", None)
+    if solve is None:
+        pytest.skip("pmplan.solve (the planner) is not available")
+    load_problem = getattr(pmplan, "load_problem", None)
+    if load_problem is None:
+        from pmplan.commands.retime import _load_problem as load_problem
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        base = load_problem(PROBLEM)
+    problem = dataclasses.replace(
+        base, transcription=dataclasses.replace(base.transcription, intervals=PLANNER_INTERVALS)
+    )
+    toppra_T = retime(problem.robot, problem.path, problem.limits, 1000).duration
+    on_path = solve(problem)
+    assert on_path.success, f"path-constrained OCP failed: {on_path.status}"
+    rel = abs(on_path.duration - toppra_T) / toppra_T
+    assert rel < TOL_PLANNER, (
+        f"OCP on the path: {on_path.duration:.6f} s vs toppra {toppra_T:.6f} s ({100 * rel:.2f} %)"
+    )
+    free = solve(dataclasses.replace(base, path=None))  # the file's (coarser) transcription
+    assert free.success, f"free-path OCP failed: {free.status}"
+    assert free.duration <= toppra_T * (1 + 1e-3), (
+        f"the free path ({free.duration:.6f} s) is slower than the retimed line ({toppra_T:.6f} s)"
+    )

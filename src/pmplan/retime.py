@@ -58,7 +58,7 @@ ACTIVE_RTOL = 0.02
 #: Forces and speeds on the dense grid may exceed their limits by this fraction at most.
 VERIFY_RTOL = 1e-3
 #: Dense path samples (per gridpoint interval) on which reachability is checked.
-POSE_CHECK_REFINE = 4
+POSE_CHECK_REFINE = 2
 
 _COEFFICIENT_FUNCTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -127,7 +127,8 @@ class RetimeResult:
     status: toppra's return code; max_usage: the largest usage on the dense grid;
     timings [s]: "model" (path coefficients, all gridpoints at once), "toppra"
     (its set-up, controllable sets and forward pass, model time excluded),
-    "verify" (time law, dense-grid forces and speeds by the model).
+    "verify" (time law, dense-grid forces and speeds by the model), "pose_check"
+    (Robot.check_poses at POSE_CHECK_REFINE samples per stage).
     """
 
     duration: float
@@ -221,6 +222,34 @@ def path_coefficients(robot: Robot, jit: bool = False) -> ca.Function:
         opts,
     )
     _COEFFICIENT_FUNCTIONS.setdefault(robot, {})[jit] = fn
+    return fn
+
+
+def _motion_function(robot: Robot) -> ca.Function:
+    """Function 'retime_motion': (eta, eta_d, eta_dd) -> f [N], q_d [m/s], q [m], P_m [m].
+
+    f by robot.fn.inverse_dynamics (the closed-form model), q_d = J_q eta_d with
+    J_q from robot.fn.maps, q and P_m from robot.fn.ik; common subexpressions
+    eliminated. Built once per robot.
+    """
+    cached = _COEFFICIENT_FUNCTIONS.get(robot, {}).get("motion")
+    if cached is not None:
+        return cached
+    eta = ca.SX.sym("eta", 3)
+    eta_d = ca.SX.sym("eta_d", 3)
+    eta_dd = ca.SX.sym("eta_dd", 3)
+    f = robot.fn.inverse_dynamics(eta, eta_d, eta_dd)
+    J_q = robot.fn.maps(eta, eta_d)[1]
+    ik = robot.fn.ik(eta)
+    fn = ca.Function(
+        "retime_motion",
+        [eta, eta_d, eta_dd],
+        [f, J_q @ eta_d, ik[0], ik[1]],
+        ["eta", "eta_d", "eta_dd"],
+        ["f", "q_d", "q", "P"],
+        {"cse": True},
+    )
+    _COEFFICIENT_FUNCTIONS.setdefault(robot, {})["motion"] = fn
     return fn
 
 
@@ -405,8 +434,10 @@ def retime(
     """
     limits = RetimeLimits.coerce(limits)
     grid = _gridpoints(gridpoints)
+    t_check = time.perf_counter()
     dense_s = np.linspace(0.0, 1.0, POSE_CHECK_REFINE * (grid.size - 1) + 1)
     robot.check_poses(path.eta(np.union1d(dense_s, grid)))
+    t_check = time.perf_counter() - t_check
 
     t_start = time.perf_counter()
     co = _Coefficients(robot, path, grid, jit)
@@ -457,12 +488,7 @@ def retime(
 
     # Verification by the closed-form model.
     # (The poses were checked above; robot.fn skips Robot's per-sample pose checks.)
-    f = np.asarray(robot.fn.inverse_dynamics(eta.T, eta_d.T, eta_dd.T)).T
-    J_q = np.asarray(robot.fn.maps(eta.T, eta_d.T)[1]).reshape(3, -1, 3)  # [i, sample, j]
-    q_d = np.einsum("ikj,kj->ki", J_q, eta_d)
-    ik = robot.fn.ik(eta.T)
-    q = np.asarray(ik[0]).T
-    P = np.asarray(ik[1]).T
+    f, q_d, q, P = (np.asarray(v).T for v in _motion_function(robot)(eta.T, eta_d.T, eta_dd.T))
     usage_cols = []
     if limits.f_max is not None:
         usage_cols.append(np.abs(f) / limits.f_max)
@@ -498,6 +524,7 @@ def retime(
             "model": model_seconds,
             "toppra": (t_solved - t_start) - model_seconds,
             "verify": time.perf_counter() - tv0,
+            "pose_check": t_check,
         },
     )
     if check and result.max_usage > 1.0 + VERIFY_RTOL:

@@ -20,5 +20,6 @@ from .model import (  # noqa: E402, F401
     plot_parasitic,
 )
 from .reactions import plot_deformation, plot_reactions  # noqa: E402, F401
+from .retime import plot_retime  # noqa: E402, F401
 
 __all__ = ["plot_dme_global", "plot_dme_maps", "plot_forces", "save_figure"]

@@ -123,7 +123,8 @@ s = slice(0, 501, 50)
 e2 = solve_reactions(stiff, tr.eta[s], tr.eta_d[s], tr.eta_dd[s], "energy")
 print("max reaction change [N or N m]:",
       max(np.abs(e2.wrenches[n] - energy.wrenches[n][s]).max() for n in JOINT_NAMES))
-print("deflection ratio:", np.round(e2.deformation.deflection / energy.deformation.deflection[s], 6)[:3])""",
+ratio = e2.deformation.deflection / energy.deformation.deflection[s]
+print("deflection ratio:", np.round(ratio, 6)[:3])""",
     ),
 ]
 

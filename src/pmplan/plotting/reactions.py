@@ -72,9 +72,9 @@ def plot_deformation(t, curves: dict, title: str = "", t_marks=None, clip: bool 
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for k, (label, d) in enumerate(curves.items()):
         ls = "-" if k == 0 else "--"
-        for i, c in ((0, "C0"), (1, "C1")):
-            axes[0].plot(t, 1e3 * d.deflection[:, i], ls, color=c, label=f"link {i + 1} {label}")
-            axes[1].plot(t, 1e3 * d.twist[:, i], ls, color=c, label=f"link {i + 1} {label}")
+        for i, c, lw in ((0, "C0", 2.6), (1, "C1", 1.2)):  # link 1 wider: visible when equal
+            for ax, v in ((axes[0], d.deflection), (axes[1], d.twist)):
+                ax.plot(t, 1e3 * v[:, i], ls, color=c, lw=lw, label=f"link {i + 1} {label}")
     if clip:
         for ax, key in ((axes[0], "deflection"), (axes[1], "twist")):
             _robust_ylim(

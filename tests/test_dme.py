@@ -299,7 +299,7 @@ def test_npz_round_trip_and_csv(robot, tmp_path):
     back = dme.load_dme_map(tmp_path / "m.npz")
     for key in ("z", "theta", "phi", "status", "valid_fraction"):
         np.testing.assert_array_equal(getattr(back, key), getattr(m, key), err_msg=key)
-    for key in ("w_T", "w_R", "w_GT", "w_GR"):
+    for key in ("w_T", "w_R", "w_GT", "w_GR", "det_Jq"):
         a, b = getattr(back, key), getattr(m, key)
         np.testing.assert_array_equal(np.ma.getmaskarray(a), np.ma.getmaskarray(b), err_msg=key)
         np.testing.assert_array_equal(a.filled(-1), b.filled(-1), err_msg=key)
@@ -356,3 +356,12 @@ def test_indices_invariant_under_uniform_mass_scaling(robot):
         np.testing.assert_allclose(b.sigma_T, 3 * a.sigma_T, rtol=1e-10, err_msg=f"sigma_T {eta}")
         np.testing.assert_allclose(b.sigma_R, 3 * a.sigma_R, rtol=1e-10, err_msg=f"sigma_R {eta}")
         np.testing.assert_allclose([b.w_T, b.w_R], [a.w_T, a.w_R], rtol=1e-10, err_msg=f"w {eta}")
+
+
+def test_det_jq_changes_sign_only_where_points_are_beyond(robot):
+    """The map's det J_q has the workspace centre's sign exactly at the non-beyond points."""
+    m = dme.dme_map(robot, nz=3, ntheta=9, nphi=9)
+    ref = np.sign(robot.inverse_kinematics(robot.params.workspace.centre).det_Jq)
+    beyond = m.status == dme.STATUS_BEYOND_SINGULARITY
+    assert np.any(beyond), "the z = 20 mm corner should be beyond the singularity"
+    np.testing.assert_array_equal(np.sign(m.det_Jq.data) != ref, beyond)

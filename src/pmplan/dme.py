@@ -308,8 +308,9 @@ class DmeMap:
     w_GT, w_GR (nz,) masked arrays [-]: means of w_T, w_R over the valid points of the
     (theta, phi) square at each height (trapezoidal weights: the integral of eq. 48 divided
     by the valid area); masked where no point of the square is valid.
-    valid_fraction (nz,): valid share of the square's area. robot: the robot's name;
-    seconds: wall time of the evaluation [s].
+    valid_fraction (nz,): valid share of the square's area. det_Jq (nz, nt, np) masked
+    array [m^2/rad^2]: det(dq/deta), masked where unreachable (its sign change locates the
+    parallel singularity). robot: the robot's name; seconds: wall time of the evaluation [s].
     """
 
     z: np.ndarray
@@ -321,6 +322,7 @@ class DmeMap:
     w_GT: np.ma.MaskedArray
     w_GR: np.ma.MaskedArray
     valid_fraction: np.ndarray
+    det_Jq: np.ma.MaskedArray | None = None
     robot: str = ""
     seconds: float = 0.0
     meta: dict = field(default_factory=dict)
@@ -530,6 +532,10 @@ def dme_map(
         w_GT=w_GT,
         w_GR=w_GR,
         valid_fraction=area / total if total > 0 else has.astype(float),
+        det_Jq=np.ma.MaskedArray(
+            np.where(status == STATUS_UNREACHABLE, 0.0, res["det_Jq"].reshape(shape)),
+            mask=status == STATUS_UNREACHABLE,
+        ),
         robot=robot.params.name,
         seconds=seconds,
     )
@@ -548,6 +554,7 @@ NPZ_KEYS = (
     "w_GR",
     "w_G_valid",
     "valid_fraction",
+    "det_Jq",
 )
 
 
@@ -557,7 +564,8 @@ def save_dme_map(path, m: DmeMap) -> None:
     Keys: z (nz,) [m], theta (nt,), phi (np,) [rad]; w_T, w_R (nz, nt, np) [-] (0 where
     status != 0: no value); status (nz, nt, np) int8 (0 ok, 1 unreachable, 2 singular,
     3 beyond a singularity); w_GT, w_GR (nz,) [-] (0 where w_G_valid is False);
-    w_G_valid (nz,) bool; valid_fraction (nz,) [-]; robot (str).
+    w_G_valid (nz,) bool; valid_fraction (nz,) [-]; det_Jq (nz, nt, np) [m^2/rad^2]
+    (0 where unreachable); robot (str).
     """
     np.savez_compressed(
         path,
@@ -571,6 +579,7 @@ def save_dme_map(path, m: DmeMap) -> None:
         w_GR=m.w_GR.filled(0.0),
         w_G_valid=~np.ma.getmaskarray(m.w_GT),
         valid_fraction=m.valid_fraction,
+        det_Jq=np.zeros(m.status.shape) if m.det_Jq is None else m.det_Jq.filled(0.0),
         robot=np.array(m.robot),
     )
 
@@ -591,6 +600,7 @@ def load_dme_map(path) -> DmeMap:
             w_GT=np.ma.MaskedArray(d["w_GT"], mask=gmask),
             w_GR=np.ma.MaskedArray(d["w_GR"], mask=gmask),
             valid_fraction=d["valid_fraction"],
+            det_Jq=np.ma.MaskedArray(d["det_Jq"], mask=status == STATUS_UNREACHABLE),
             robot=str(d["robot"]),
         )
 

@@ -7,7 +7,8 @@ Writes to --out (default results/dme):
   status != 0 (no value there, never NaN); status (nz, nt, np) int8 (0 ok,
   1 unreachable, 2 singular, 3 beyond a singularity: det J_q of the other sign than
   at the workspace centre); w_GT, w_GR (nz,) with w_G_valid (nz,) bool;
-  valid_fraction (nz,); robot. ``pmplan.dme.load_dme_map`` reads it back with masks.
+  valid_fraction (nz,); det_Jq (nz, nt, np) [m^2/rad^2] (0 where unreachable); robot.
+  ``pmplan.dme.load_dme_map`` reads it back with masks.
 - ``dme_global.csv``: z, w_GT, w_GR, valid_fraction (empty cells where no value);
 - ``dme_map.csv`` (with --csv): z, theta, phi, status, w_T, w_R per grid point;
 - ``dme_maps.png`` (contour maps at --heights), ``dme_global.png`` (w_GT, w_GR against z);

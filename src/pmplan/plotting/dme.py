@@ -27,7 +27,8 @@ def plot_dme_maps(m, heights=(0.020, 0.040, 0.060, 0.080), levels: int = 10, tit
     Each panel has its own contour levels and colour bar (the indices span very
     different ranges at different heights). Axes in degrees (theta across, phi up);
     a dashed line marks phi = 0, the robot's mirror line (limbs 1 and 2 are mirror
-    images in the XZ plane). Masked (unreachable or singular) points: red x.
+    images in the XZ plane). Masked (unreachable, singular or beyond the singularity)
+    points: red x; the parallel singularity det J_q = 0, where it crosses a panel: red line.
     """
     cols = nearest_heights(m.z, heights)
     fig, axes = plt.subplots(2, len(cols), figsize=(3.3 * len(cols), 5.6), squeeze=False)
@@ -43,6 +44,9 @@ def plot_dme_maps(m, heights=(0.020, 0.040, 0.060, 0.080), levels: int = 10, tit
                 cs = ax.contourf(th, ph, data, levels=lv, cmap="viridis")
                 ax.contour(th, ph, data, levels=lv, colors="k", linewidths=0.3)
                 fig.colorbar(cs, ax=ax, format="%.3g")
+            det = None if m.det_Jq is None else m.det_Jq[k].T
+            if det is not None and det.count() and det.min() < 0 < det.max():
+                ax.contour(th, ph, det, levels=[0.0], colors="r", linewidths=1.0)
             bad = np.argwhere(np.ma.getmaskarray(data))
             if bad.size:
                 ax.plot(th[bad[:, 1]], ph[bad[:, 0]], "x", color="r", ms=3)

@@ -306,3 +306,45 @@ def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
     assert free.duration <= toppra_T * (1 + 1e-3), (
         f"the free path ({free.duration:.6f} s) is slower than the retimed line ({toppra_T:.6f} s)"
     )
+
+
+def _problem_file(tmp_path: Path, path_lines: str, f_max: float) -> Path:
+    robot_file = (ROOT / "problems" / "robots" / "paper.toml").as_posix()
+    text = (
+        f'robot = "{robot_file}"\n'
+        f"[path]\n{path_lines}\ngridpoints = 200\n"
+        '[horizon]\nduration = "free"\n[objective]\ntime = 1.0\n'
+        f"[limits]\nf_max = {f_max}\n"
+    )
+    out = tmp_path / "problem.toml"
+    out.write_text(text)
+    return out
+
+
+def test_retime_command_on_a_trajectory_csv_path(tmp_path, paper_result):
+    """[path] trajectory = CSV of (49): its path is the line, so is its minimum time."""
+    from pmplan.cli import main
+    from pmplan.trajectory import write_csv
+
+    write_csv(tmp_path / "paper49.csv", paper_trajectory(301).columns())
+    problem = _problem_file(tmp_path, 'trajectory = "paper49.csv"', F_MAX)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        assert main(["retime", str(problem), "--out", str(tmp_path / "out")]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert abs(summary["duration_s"] - paper_result.duration) < 1e-4 * paper_result.duration
+
+
+def test_retime_command_reports_a_static_load_failure(tmp_path, capsys):
+    """Ends holdable at 200 N, the middle of the path is not: exit 1 and a one-line reason."""
+    from pmplan.cli import main
+
+    waypoints = "waypoints = [[0.06, 0.0, 0.0], [0.022, -0.16, -0.16], [0.06, 0.1, 0.1]]"
+    problem = _problem_file(tmp_path, waypoints, 200.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        status = main(["retime", str(problem), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert status == 1, err
+    assert "static load" in err and "f_max = 200 N" in err, err
+    assert not (tmp_path / "out").exists(), "a failed retiming must not leave an output"

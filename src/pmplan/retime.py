@@ -395,7 +395,8 @@ def _failure_message(robot, path, limits, grid, co, status: str, K) -> str:
         if usage[k, i] > 1.0:
             parts.append(
                 f"f_max is too small to hold the static load: at rest at s = {grid[k]:.4g} "
-                f"(eta = {np.array2string(co.eta[k], precision=4)}) actuator {i + 1} needs "
+                f"(eta = ({co.eta[k, 0]:.4g} m, {co.eta[k, 1]:.4g} rad, {co.eta[k, 2]:.4g} rad)) "
+                f"actuator {i + 1} needs "
                 f"|f{i + 1}| = {abs(co.c[k, i]):.4g} N > f_max = {limits.f_max[i]:.4g} N"
             )
     if K is not None:

@@ -14,7 +14,7 @@ import warnings
 from .errors import ConfigError, PmplanError, PoseError
 
 #: Subcommand modules; each defines ``register(subparsers)`` setting ``func``.
-COMMANDS = ("forces", "dme", "retime", "crosscheck", "reactions")
+COMMANDS = ("solve", "forces", "dme", "retime", "crosscheck", "reactions")
 
 
 def build_parser() -> argparse.ArgumentParser:

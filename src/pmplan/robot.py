@@ -178,6 +178,10 @@ class Robot:
         noc = noc_matrices(terms, eta, eta_d, p.g)
         eta_dd_fd = ca.solve(M_eta, J_q.T @ f - h)
 
+        # Share subexpressions across each Function's outputs (about halves the size).
+        def lean(*exprs):
+            return ca.cse(list(exprs))
+
         E = ["eta"]
         ED = ["eta", "eta_d"]
         EDA = ["eta", "eta_d", "eta_dd"]
@@ -186,7 +190,7 @@ class Robot:
             "ik": ca.Function(
                 "ik",
                 [eta],
-                [pose.q, pose.P, pose.R, pose.root_args, pose.reach_margin, det_Jq],
+                lean(pose.q, pose.P, pose.R, pose.root_args, pose.reach_margin, det_Jq),
                 E,
                 ["q", "P", "R", "root_args", "reach_margin", "det_Jq"],
             ),
@@ -202,19 +206,19 @@ class Robot:
                 ["com", "frames", "points"],
             ),
             "maps": ca.Function(
-                "maps", [eta, eta_d], maps_out, ED, maps_names + [n + "_d" for n in maps_names]
+                "maps", [eta, eta_d], lean(*maps_out), ED, maps_names + [n + "_d" for n in maps_names]
             ),
-            "twists": ca.Function("twists", [eta, eta_d, eta_dd], [t, t_d], EDA, ["t", "t_d"]),
+            "twists": ca.Function("twists", [eta, eta_d, eta_dd], lean(t, t_d), EDA, ["t", "t_d"]),
             "inverse_dynamics": ca.Function(
-                "inverse_dynamics", [eta, eta_d, eta_dd], [f_expr], EDA, ["f"]
+                "inverse_dynamics", [eta, eta_d, eta_dd], lean(f_expr), EDA, ["f"]
             ),
-            "mass_matrix": ca.Function("mass_matrix", [eta], [M_eta], E, ["M_eta"]),
-            "bias": ca.Function("bias", [eta, eta_d], [h], ED, ["h"]),
+            "mass_matrix": ca.Function("mass_matrix", [eta], lean(M_eta), E, ["M_eta"]),
+            "bias": ca.Function("bias", [eta, eta_d], lean(h), ED, ["h"]),
             "forward_dynamics": ca.Function(
-                "forward_dynamics", [eta, eta_d, f], [eta_dd_fd], ["eta", "eta_d", "f"], ["eta_dd"]
+                "forward_dynamics", [eta, eta_d, f], lean(eta_dd_fd), ["eta", "eta_d", "f"], ["eta_dd"]
             ),
             "energy": ca.Function(
-                "energy", [eta, eta_d], [kinetic, potential], ED, ["kinetic", "potential"]
+                "energy", [eta, eta_d], lean(kinetic, potential), ED, ["kinetic", "potential"]
             ),
             "noc": ca.Function("noc", [eta, eta_d], list(noc.values()), ED, list(noc)),
         }

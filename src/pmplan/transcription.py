@@ -1,0 +1,464 @@
+"""Direct collocation of a ``Problem`` into an NLP, solved by IPOPT.
+
+The only module that touches IPOPT. ``build(problem)`` returns a
+``CollocationNLP`` that can be inspected (sizes, bounds, initial guess) before
+``nlp.solve()``.
+
+Transcription: the state is an integrator chain of width n: x = (p, p_d, p_dd)
+with the jerk p_ddd as the control, piecewise constant on N intervals of length
+h = T / N. Without a path, p = eta (n = 3); with a path, p = s (n = 1) and
+eta = path(s), eta_d = path'(s) s_d, eta_dd = path'(s) s_dd + path''(s) s_d^2.
+On each interval the state is the Lagrange polynomial through its values at
+tau_0 = 0 and the d collocation points (Radau or Legendre), and
+
+    sum_j C[j, r] X_j = h F(X_r, u)        r = 1..d     (collocation)
+    X_next,0 = sum_j D_j X_j                            (continuity)
+
+The model's point function (forces, q, q_d, margins, from ``robot.fn``) is
+called, mapped, at every distinct point; integrals use the quadrature weights
+of the collocation points. Variables, constraints and objective are scaled.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .ocp import Problem
+from .trajectory import quintic
+
+#: Smoothing of |f_i q_i_d| in the energy objective, relative to its scale.
+ENERGY_SMOOTHING = 1e-3
+
+
+def collocation_coefficients(degree: int, scheme: str):
+    """(tau (d+1,), C (d+1, d+1), D (d+1,), quad (d,)) for collocation on [0, 1].
+
+    C[j, r] = L_j'(tau_r), D[j] = L_j(1) over the basis through all tau; quad: the
+    quadrature weights of tau_1..tau_d (Gauss-Legendre or Gauss-Radau).
+    """
+    tau = np.append(0.0, ca.collocation_points(degree, scheme))
+    d = degree
+    C = np.zeros((d + 1, d + 1))
+    D = np.zeros(d + 1)
+    for j in range(d + 1):
+        p = np.poly1d([1.0])
+        for r in range(d + 1):
+            if r != j:
+                p *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+        D[j] = p(1.0)
+        dp = np.polyder(p)
+        C[j, :] = dp(tau)
+    quad = np.zeros(d)
+    for j in range(1, d + 1):
+        p = np.poly1d([1.0])
+        for r in range(1, d + 1):
+            if r != j:
+                p *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+        P = np.polyint(p)
+        quad[j - 1] = P(1.0) - P(0.0)
+    return tau, C, D, quad
+
+
+def lagrange_matrix(tau: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """L (len(s), len(tau)): L[i, j] = L_j(s_i), the Lagrange basis through tau."""
+    L = np.ones((len(s), len(tau)))
+    for j in range(len(tau)):
+        for r in range(len(tau)):
+            if r != j:
+                L[:, j] *= (s - tau[r]) / (tau[j] - tau[r])
+    return L
+
+
+def point_function(robot, extra: ca.Function | None = None) -> ca.Function:
+    """The model at one point: (eta, eta_d, eta_dd) -> f (3,) [N], q (3,) [m],
+    q_d (3,) [m/s], reach_margin (3,) [-], det_n [-] (det J_q diag(1, 1/l3, 1/l3)),
+    and extra's outputs (e.g. the deformation) when given."""
+    e = ca.SX.sym("eta", 3)
+    ed = ca.SX.sym("eta_d", 3)
+    edd = ca.SX.sym("eta_dd", 3)
+    fn = robot.fn
+    f = fn.inverse_dynamics(e, ed, edd)
+    ik = fn.ik(eta=e)
+    J_q = fn.maps(e, ed)[1]
+    l3 = robot.params.geometry.l3
+    outs = [f, ik["q"], J_q @ ed, ik["reach_margin"], ik["det_Jq"] / l3**2]
+    names = ["f", "q", "q_d", "reach_margin", "det_n"]
+    if extra is not None:
+        outs += extra(e, ed, edd) if extra.n_out() > 1 else [extra(e, ed, edd)]
+        names += [extra.name_out(i) for i in range(extra.n_out())]
+    return ca.Function("model_point", [e, ed, edd], outs, ["eta", "eta_d", "eta_dd"], names)
+
+
+@dataclass
+class RawSolution:
+    """What IPOPT returned, unscaled. X: (n_x, N, d+1) states; X_end (n_x,);
+    U: (n_u, N) jerks; T [s]; points: the model's outputs at the NLP's points."""
+
+    success: bool
+    status: str
+    iterations: int
+    objective: float
+    T: float
+    X: np.ndarray
+    X_end: np.ndarray
+    U: np.ndarray
+    points: dict[str, np.ndarray]
+    terms: dict[str, float]
+    solve_time: float
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class CollocationNLP:
+    """A built NLP: inspect ``n_variables``, ``n_constraints``, ``x0`` before ``solve``."""
+
+    problem: Problem
+    nlp: dict
+    x0: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    unpack: ca.Function
+    tau: np.ndarray
+    n_chain: int
+    to_eta: ca.Function
+    term_refs: dict[str, float]
+    build_time: float
+    ipopt_options: dict[str, Any]
+    point_index: np.ndarray  # (N, d+1): column of each (interval, tau) among the points
+
+    @property
+    def n_variables(self) -> int:
+        """Number of decision variables."""
+        return int(self.x0.size)
+
+    @property
+    def n_constraints(self) -> int:
+        """Number of constraints (equalities and inequalities)."""
+        return int(self.lbg.size)
+
+    def solve(self, verbose: bool = False) -> RawSolution:
+        """Run IPOPT from x0. verbose: print IPOPT's progress."""
+        opts = {
+            "ipopt.print_level": 5 if verbose else 0,
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.tol": 1e-8,
+            "ipopt.max_iter": 1000,
+        }
+        opts.update({f"ipopt.{k}": v for k, v in self.ipopt_options.items()})
+        solver = ca.nlpsol("pmplan_ocp", "ipopt", self.nlp, opts)
+        t0 = time.perf_counter()
+        sol = solver(x0=self.x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        elapsed = time.perf_counter() - t0
+        stats = solver.stats()
+        parts = self.unpack(sol["x"])
+        T, X, X_end, U = (np.asarray(v) for v in parts[:4])
+        n = self.n_chain
+        N = self.problem.transcription.intervals
+        d = self.problem.transcription.degree
+        points = {
+            self.unpack.name_out(4 + i): np.asarray(parts[4 + i])
+            for i in range(self.unpack.n_out() - 4)
+        }
+        term_values = points.pop("terms").ravel()
+        terms = {name: float(term_values[i]) for i, name in enumerate(self.term_refs)}
+        return RawSolution(
+            success=bool(stats.get("success", False)),
+            status=str(stats.get("return_status", "unknown")),
+            iterations=int(stats.get("iter_count", -1)),
+            objective=float(sol["f"]),
+            T=float(T.ravel()[0]),
+            X=X.reshape(3 * n, d + 1, N, order="F").transpose(0, 2, 1),
+            X_end=X_end.ravel(),
+            U=U.reshape(n, N, order="F"),
+            points=points,
+            terms=terms,
+            solve_time=elapsed,
+            stats={k: v for k, v in stats.items() if isinstance(v, int | float | str | bool)},
+        )
+
+
+def _chain_to_eta(problem: Problem, n: int) -> ca.Function:
+    """(x (3n,)) -> (eta, eta_d, eta_dd): identity without a path, the path map with one."""
+    x = ca.SX.sym("x", 3 * n)
+    if problem.path is None:
+        return ca.Function("to_eta", [x], [x[0:3], x[3:6], x[6:9]], ["x"], ["eta", "eta_d", "eta_dd"])
+    s, s_d, s_dd = x[0], x[1], x[2]
+    eta = problem.path.eta_sx(s)
+    eta_s = ca.jacobian(eta, s)
+    eta_ss = ca.jacobian(eta_s, s)
+    return ca.Function(
+        "to_eta",
+        [x],
+        [eta, eta_s * s_d, eta_s * s_dd + eta_ss * s_d**2],
+        ["x"],
+        ["eta", "eta_d", "eta_dd"],
+    )
+
+
+def _guess(problem: Problem, T: float, times: np.ndarray, n: int) -> np.ndarray:
+    """Initial states (3n, len(times)): the quintic between the boundary states."""
+    if problem.path is None:
+        tr = quintic(times, problem.start.eta, problem.end.eta, T)
+        return np.vstack([tr.eta.T, tr.eta_d.T, tr.eta_dd.T])
+    tr = quintic(times, [0.0], [1.0], T)
+    return np.vstack([tr.eta.T, tr.eta_d.T, tr.eta_dd.T])
+
+
+def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
+    """Transcribe ``problem`` into a scaled NLP (no solve).
+
+    extra: an optional point Function (eta, eta_d, eta_dd) -> (delta, ...) for the
+    deformation objectives (its first output is used).
+    """
+    t_start = time.perf_counter()
+    opt = problem.transcription
+    N, d = opt.intervals, opt.degree
+    tau, C, D, quad = collocation_coefficients(d, opt.scheme)
+    radau = opt.scheme == "radau"
+    n = 1 if problem.path is not None else 3
+    nx = 3 * n
+    lim = problem.limits
+    robot = problem.robot
+    wants_def = any(problem.objective.get(k, 0) for k in ("deformation_l2", "deformation_peak"))
+    if wants_def and extra is None:
+        raise ValueError("deformation objectives need the deformation point function")
+    pf = point_function(robot, extra if wants_def else None)
+    to_eta = _chain_to_eta(problem, n)
+
+    # ---- scales
+    T_ref = problem.horizon.duration if not problem.horizon.free else problem.horizon.guess
+    if problem.path is None:
+        p_ref = np.maximum(0.5 * (lim.eta_upper - lim.eta_lower), 1e-3)
+    else:
+        p_ref = np.ones(1)
+    x_scale = np.concatenate([p_ref, p_ref / T_ref, p_ref / T_ref**2])
+    u_scale = p_ref / T_ref**3
+
+    # ---- variables (scaled)
+    Ts = ca.MX.sym("T_s") if problem.horizon.free else None
+    Xs = [ca.MX.sym(f"X{k}", nx, d + 1) for k in range(N)]
+    Xe = ca.MX.sym("X_end", nx)
+    Us = ca.MX.sym("U", n, N)
+    peak = ca.MX.sym("peak") if problem.objective.get("force_peak", 0) else None
+    dpeak = ca.MX.sym("dpeak") if problem.objective.get("deformation_peak", 0) else None
+    T = Ts * T_ref if Ts is not None else ca.MX(T_ref)
+    h = T / N
+    X = [ca.diag(ca.DM(x_scale)) @ Xk for Xk in Xs]
+    X_end = ca.DM(x_scale) * Xe
+    U = ca.diag(ca.DM(u_scale)) @ Us
+
+    # ---- distinct points and their index per (interval, tau)
+    # (Radau's tau_d = 1 is the next interval's tau_0, or the final state.)
+    cols, idx = [], np.zeros((N, d + 1), dtype=int)
+    for k in range(N):
+        for j in range(d if radau else d + 1):
+            idx[k, j] = len(cols)
+            cols.append(X[k][:, j])
+    cols.append(X_end)
+    if radau:
+        idx[:-1, d] = idx[1:, 0]
+        idx[-1, d] = len(cols) - 1
+    n_pts = len(cols)
+    Xp = ca.horzcat(*cols)
+    E, Ed, Edd = to_eta.map(n_pts)(Xp)
+    out = pf.map(n_pts)(E, Ed, Edd)
+    pts = {pf.name_out(i): out[i] for i in range(pf.n_out())}
+
+    g, lbg, ubg = [], [], []
+
+    def add(expr, lo, hi):
+        """Append lo <= expr <= hi (lo, hi broadcast against expr's shape)."""
+        g.append(ca.vec(expr))
+        shape = (expr.shape[0], expr.shape[1])
+        lbg.append(np.broadcast_to(np.asarray(lo, float), shape).ravel(order="F"))
+        ubg.append(np.broadcast_to(np.asarray(hi, float), shape).ravel(order="F"))
+
+    # ---- dynamics: collocation and continuity (scaled by the state scale)
+    inv_x = ca.DM(1.0 / x_scale)
+    for k in range(N):
+        for r in range(1, d + 1):
+            xp = sum(C[j, r] * X[k][:, j] for j in range(d + 1))
+            xr = X[k][:, r]
+            rhs = ca.vertcat(xr[n:], U[:, k])
+            add(N * inv_x * (xp - h * rhs), 0.0, 0.0)
+        x_end_k = sum(D[j] * X[k][:, j] for j in range(d + 1))
+        nxt = X[k + 1][:, 0] if k < N - 1 else X_end
+        add(inv_x * (x_end_k - nxt), 0.0, 0.0)
+
+    # ---- path constraints at every point
+    f = pts["f"]
+    if lim.f_max is not None:
+        fm = np.asarray(lim.f_max, float)[:, None]
+        add(f / fm, -1.0, 1.0)
+    if peak is not None:
+        f_ref = _force_ref(problem)
+        add(ca.vertcat(peak - f / f_ref, peak + f / f_ref), 0.0, np.inf)
+    if lim.q_lower is not None or lim.q_upper is not None:
+        lo = np.asarray(lim.q_lower if lim.q_lower is not None else [-np.inf] * 3)[:, None]
+        hi = np.asarray(lim.q_upper if lim.q_upper is not None else [np.inf] * 3)[:, None]
+        add(pts["q"], lo, hi)
+    if lim.q_d_max is not None:
+        qm = np.asarray(lim.q_d_max, float)[:, None]
+        add(pts["q_d"] / qm, -1.0, 1.0)
+    add(pts["reach_margin"], lim.reach_margin, np.inf)
+    sign = np.sign(_det_sign(problem))
+    add(sign * pts["det_n"], lim.singular_margin, np.inf)
+    if problem.path is not None:
+        add(E, lim.eta_lower[:, None], lim.eta_upper[:, None])
+        if lim.eta_d_max is not None:
+            add(Ed / lim.eta_d_max[:, None], -1.0, 1.0)
+
+    # ---- objective terms (at the collocation points tau_1..tau_d)
+    wq = np.concatenate([quad] * N)
+    qidx = idx[:, 1:].ravel()
+    Wf = ca.DM(problem.force_weights)
+    fq = f[:, list(qidx)]
+    terms: dict[str, ca.MX] = {}
+    obj = problem.objective
+    if obj.get("force_l2", 0):
+        terms["force_l2"] = h * ca.sum2(ca.DM(wq).T * ca.sum1(Wf * fq**2))
+    if obj.get("energy", 0):
+        qd = pts["q_d"][:, list(qidx)]
+        p = fq * qd
+        eps = ENERGY_SMOOTHING * _force_ref(problem) * float(np.max(x_scale[:n]))
+        terms["energy"] = h * ca.sum2(ca.DM(wq).T * ca.sum1(ca.sqrt(p**2 + eps**2)))
+    if peak is not None:
+        terms["force_peak"] = peak * _force_ref(problem)
+    if obj.get("time", 0):
+        terms["time"] = T
+    if wants_def:
+        delta = pts[pf.name_out(5)]
+        if obj.get("deformation_l2", 0):
+            terms["deformation_l2"] = h * ca.sum2(
+                ca.DM(wq).T * ca.sum1(delta[:, list(qidx)] ** 2)
+            )
+        if dpeak is not None:
+            dref = 1.0
+            add(ca.vertcat(dpeak - delta / dref, dpeak + delta / dref), 0.0, np.inf)
+            terms["deformation_peak"] = dpeak * dref
+
+    # ---- decision vector, bounds, guess
+    w_parts, lbx, ubx, x0 = [], [], [], []
+    times_k = np.array([[(k + t) * T_ref / N for t in tau] for k in range(N)])
+    guess = _guess(problem, T_ref, times_k.ravel(), n).reshape(nx, N, d + 1)
+    if problem.path is None:
+        lo_x = np.concatenate([lim.eta_lower, -_or_inf(lim.eta_d_max), [-np.inf] * 3])
+        hi_x = np.concatenate([lim.eta_upper, _or_inf(lim.eta_d_max), [np.inf] * 3])
+    else:
+        lo_x = np.array([0.0, 0.0, -np.inf])
+        hi_x = np.array([1.0, np.inf, np.inf])
+    if Ts is not None:
+        w_parts.append(Ts)
+        lbx.append([problem.horizon.lower / T_ref])
+        ubx.append([problem.horizon.upper / T_ref])
+        x0.append([1.0])
+    x_start = problem.start.x if problem.path is None else np.array([0.0, 0.0, 0.0])
+    x_final = problem.end.x if problem.path is None else np.array([1.0, 0.0, 0.0])
+    for k in range(N):
+        w_parts.append(ca.vec(Xs[k]))
+        lo = np.tile((lo_x / x_scale)[:, None], (1, d + 1))
+        hi = np.tile((hi_x / x_scale)[:, None], (1, d + 1))
+        if k == 0:
+            lo[:, 0] = hi[:, 0] = x_start / x_scale
+        lbx.append(lo.ravel(order="F"))
+        ubx.append(hi.ravel(order="F"))
+        x0.append((guess[:, k, :] / x_scale[:, None]).ravel(order="F"))
+    w_parts.append(Xe)
+    lbx.append(x_final / x_scale)
+    ubx.append(x_final / x_scale)
+    x0.append(x_final / x_scale)
+    w_parts.append(ca.vec(Us))
+    lbx.append(np.full(n * N, -np.inf))
+    ubx.append(np.full(n * N, np.inf))
+    u_guess = np.diff(guess[2 * n :, :, :][:, :, [0, -1]], axis=2)[:, :, 0] / (T_ref / N)
+    x0.append((u_guess / u_scale[:, None]).ravel(order="F"))
+    for extra_var in (peak, dpeak):
+        if extra_var is not None:
+            w_parts.append(extra_var)
+            lbx.append([0.0])
+            ubx.append([np.inf])
+            x0.append([1.0])
+    w = ca.vertcat(*w_parts)
+
+    # ---- objective: each term divided by its value on the initial guess
+    term_vec = ca.vertcat(*terms.values()) if terms else ca.MX.zeros(0)
+    eval_terms = ca.Function("terms", [w], [term_vec])
+    x0v = np.concatenate([np.ravel(v) for v in x0])
+    refs = np.asarray(eval_terms(x0v)).ravel() if terms else np.zeros(0)
+    term_refs = {}
+    J = 0
+    fixed_refs = {"force_peak": _force_ref(problem), "deformation_peak": 1.0}
+    for i, name in enumerate(terms):
+        ref = fixed_refs.get(name, refs[i])
+        ref = float(ref) if np.isfinite(ref) and ref > 0 else 1.0
+        term_refs[name] = ref
+        J = J + obj[name] * terms[name] / ref
+    if peak is not None:  # start the peak at the guess's peak force
+        x0v[-1 if dpeak is None else -2] = np.max(np.abs(_guess_forces(problem))) / _force_ref(problem)
+
+    point_names = ["E", "Ed", "Edd"] + list(pts)
+    unpack = ca.Function(
+        "unpack",
+        [w],
+        [T, ca.horzcat(*X), X_end, U, E, Ed, Edd, *pts.values(), term_vec],
+        ["w"],
+        ["T", "X", "X_end", "U", *point_names, "terms"],
+    )
+    nlp = {"x": w, "f": J, "g": ca.vertcat(*g)}
+    build_time = time.perf_counter() - t_start
+    nlp_obj = CollocationNLP(
+        problem=problem,
+        nlp=nlp,
+        x0=x0v,
+        lbx=np.concatenate([np.ravel(v) for v in lbx]).astype(float),
+        ubx=np.concatenate([np.ravel(v) for v in ubx]).astype(float),
+        lbg=np.concatenate(lbg).astype(float),
+        ubg=np.concatenate(ubg).astype(float),
+        unpack=unpack,
+        tau=tau,
+        n_chain=n,
+        to_eta=to_eta,
+        term_refs=term_refs,
+        build_time=build_time,
+        ipopt_options=dict(opt.ipopt),
+        point_index=idx,
+    )
+    return nlp_obj
+
+
+def _or_inf(v) -> np.ndarray:
+    return np.full(3, np.inf) if v is None else np.asarray(v, float)
+
+
+def _guess_forces(problem: Problem) -> np.ndarray:
+    """Actuator forces (n, 3) [N] of the quintic guess (boundary states included)."""
+    T = problem.horizon.duration if not problem.horizon.free else problem.horizon.guess
+    if problem.path is None:
+        tr = quintic(np.linspace(0, T, 101), problem.start.eta, problem.end.eta, T)
+        eta, eta_d, eta_dd = tr.eta, tr.eta_d, tr.eta_dd
+    else:
+        tr = quintic(np.linspace(0, T, 101), [0.0], [1.0], T)
+        s, sd, sdd = tr.eta[:, 0], tr.eta_d[:, 0], tr.eta_dd[:, 0]
+        eta, es, ess = problem.path.eta(s), problem.path.eta_s(s), problem.path.eta_ss(s)
+        eta_d = es * sd[:, None]
+        eta_dd = es * sdd[:, None] + ess * (sd**2)[:, None]
+    return problem.robot.actuation_forces(eta, eta_d, eta_dd)
+
+
+def _force_ref(problem: Problem) -> float:
+    """A force scale [N]: the static force at the start pose, at least 1 N."""
+    f = problem.robot.static_forces(problem.start.eta if problem.path is None else problem.path.eta(np.array([0.0]))[0])
+    return max(float(np.max(np.abs(f))), 1.0)
+
+
+def _det_sign(problem: Problem) -> float:
+    eta0 = problem.start.eta if problem.path is None else problem.path.eta(np.array([0.0]))[0]
+    return float(problem.robot.inverse_kinematics(eta0).det_Jq)

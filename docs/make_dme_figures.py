@@ -23,7 +23,8 @@ def main() -> None:
     fig = plot_dme_global(
         maps["paper"],
         {"physical": maps["physical"]},
-        title="w_GT, w_GR: paper preset (solid), physical (dashed)",
+        title="paper preset (solid), physical (dashed)",
+        projected=True,
     )
     save_figure(fig, ROOT / "docs" / "dme_global.png", dpi=80)
 

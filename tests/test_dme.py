@@ -299,7 +299,7 @@ def test_npz_round_trip_and_csv(robot, tmp_path):
     back = dme.load_dme_map(tmp_path / "m.npz")
     for key in ("z", "theta", "phi", "status", "valid_fraction"):
         np.testing.assert_array_equal(getattr(back, key), getattr(m, key), err_msg=key)
-    for key in ("w_T", "w_R", "w_GT", "w_GR", "det_Jq"):
+    for key in ("w_T", "w_R", "w_GT", "w_GR", "det_Jq", "w_R_proj", "w_GR_proj"):
         a, b = getattr(back, key), getattr(m, key)
         np.testing.assert_array_equal(np.ma.getmaskarray(a), np.ma.getmaskarray(b), err_msg=key)
         np.testing.assert_array_equal(a.filled(-1), b.filled(-1), err_msg=key)
@@ -335,7 +335,7 @@ def test_jit_compiled_batches_match_the_virtual_machine(robot):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # no compiler: falls back to the VM, still equal
         jit = dme.evaluate_points(robot, pts, jit=True)
-    for key in ("w_T", "w_R", "sigma_T", "sigma_R", "status"):
+    for key in ("w_T", "w_R", "w_R_proj", "sigma_T", "sigma_R", "status"):
         np.testing.assert_allclose(jit[key], vm[key], rtol=1e-12, err_msg=f"JIT vs VM: {key}")
 
 
@@ -365,3 +365,32 @@ def test_det_jq_changes_sign_only_where_points_are_beyond(robot):
     beyond = m.status == dme.STATUS_BEYOND_SINGULARITY
     assert np.any(beyond), "the z = 20 mm corner should be beyond the singularity"
     np.testing.assert_array_equal(np.sign(m.det_Jq.data) != ref, beyond)
+
+
+def test_projected_rotational_index_is_the_forward_dynamics_image(robot):
+    """w_R_proj = sigma_2 / sigma_1 of the angular accelerations from unit forces
+    (robot.forward_dynamics and the platform rotation, by differences), and differs from
+    the paper's split (47) by more than the tolerance somewhere (they are not the same)."""
+    poses = random_poses(robot, 4, seed=10)
+    res = dme.evaluate_points(robot, poses)
+    z3 = np.zeros(3)
+    gaps = []
+    for k, eta in enumerate(poses):
+        B = np.column_stack(
+            [
+                (robot.forward_dynamics(eta, z3, e) - robot.forward_dynamics(eta, z3, -e)) / 2.0
+                for e in np.eye(3)
+            ]
+        )
+        dR = fd_jacobian(lambda e: robot.inverse_kinematics(e).rotation, eta)
+        R = robot.inverse_kinematics(eta).rotation
+        J_W = np.zeros((3, 3))
+        for j in range(3):
+            W = dR[:, :, j] @ R.T
+            J_W[:, j] = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+        s = np.linalg.svd(J_W @ B, compute_uv=False)
+        np.testing.assert_allclose(
+            res["w_R_proj"][k], s[1] / s[0], rtol=RTOL_FD, err_msg=f"w_R_proj at {eta}"
+        )
+        gaps.append(abs(res["w_R_proj"][k] - res["w_R"][k]))
+    assert max(gaps) > 1e-3, f"projection and split (47) coincide: {gaps}"

@@ -35,7 +35,9 @@ Functions (``dme_functions(robot)``, built once per robot and cached):
 - ``dme_indices``: eta (3,) -> w_T, w_R [-], sigma_T (3,) [kg], sigma_R (2,) [kg m]
   (singular values, descending), root_args (3,) [m^2] (as ``robot.fn.ik``), rcond_Jq [-]
   (sigma_min / sigma_max of J_q diag(1, 1/l3, 1/l3), the test of Robot.check_poses),
-  det_Jq [m^2/rad^2]
+  det_Jq [m^2/rad^2], w_R_proj [-], sigma_R_proj (2,) [rad/s^2 per N]: the same for the
+  projection of the full DME (46) on the angular accelerations, the image of |f~| <= 1
+  under J~_R M~^-1 (the paper's split (47) is not that projection for rotation)
 """
 
 from __future__ import annotations
@@ -172,6 +174,12 @@ def _build(robot: Robot) -> SimpleNamespace:
     sig_R = _singular_values_rank2(A_R)
     w_T = sig_T[2] / sig_T[0]
     w_R = sig_R[1] / sig_R[0]
+    # The projection of the full DME (46) on the angular accelerations: the image of
+    # |f~| <= 1 under J~_R M~^-1 = K_pR M_eta^-1 J_q^T (rank 2). For translation the
+    # projection and (47) coincide (J~_T M~^-1 = A_T^-1); for rotation they do not.
+    B_R = K_p[3:, :] @ inverse_3x3(M_eta)[0] @ J_q.T
+    sig_Rp = _singular_values_rank2(B_R)
+    w_Rp = sig_Rp[1] / sig_Rp[0]
 
     # 2-norm condition of J_q scaled to lengths, as Robot.check_poses (closed form again).
     J_s = J_q @ ca.diag(ca.DM([1.0, 1.0 / g.l3, 1.0 / g.l3]))
@@ -189,9 +197,10 @@ def _build(robot: Robot) -> SimpleNamespace:
     indices = ca.Function(
         "dme_indices",
         [eta],
-        ca.cse([w_T, w_R, sig_T, sig_R, root_args, rcond, det_Jq]),  # shared subexpressions
+        ca.cse([w_T, w_R, sig_T, sig_R, root_args, rcond, det_Jq, w_Rp, sig_Rp]),
         E,
-        ["w_T", "w_R", "sigma_T", "sigma_R", "root_args", "rcond_Jq", "det_Jq"],
+        ["w_T", "w_R", "sigma_T", "sigma_R", "root_args", "rcond_Jq", "det_Jq"]
+        + ["w_R_proj", "sigma_R_proj"],
     )
     return SimpleNamespace(dme_matrices=matrices, dme_indices=indices, _maps={})
 
@@ -310,7 +319,10 @@ class DmeMap:
     by the valid area); masked where no point of the square is valid.
     valid_fraction (nz,): valid share of the square's area. det_Jq (nz, nt, np) masked
     array [m^2/rad^2]: det(dq/deta), masked where unreachable (its sign change locates the
-    parallel singularity). robot: the robot's name; seconds: wall time of the evaluation [s].
+    parallel singularity). w_R_proj (nz, nt, np), w_GR_proj (nz,) masked arrays [-]: the
+    rotational index of the projection of the full DME (46) on the angular accelerations
+    (sigma_2 / sigma_1 of J~_R M~^-1), an alternative to the paper's split (47), same masks.
+    robot: the robot's name; seconds: wall time of the evaluation [s].
     """
 
     z: np.ndarray
@@ -323,6 +335,8 @@ class DmeMap:
     w_GR: np.ma.MaskedArray
     valid_fraction: np.ndarray
     det_Jq: np.ma.MaskedArray | None = None
+    w_R_proj: np.ma.MaskedArray | None = None
+    w_GR_proj: np.ma.MaskedArray | None = None
     robot: str = ""
     seconds: float = 0.0
     meta: dict = field(default_factory=dict)
@@ -338,8 +352,8 @@ class DmeMap:
 
 
 #: Rows of the stacked output of the batch Function: w_T, w_R, sigma_T (3), sigma_R (2),
-#: root_args (3), rcond_Jq, det_Jq.
-_STACK = 12
+#: root_args (3), rcond_Jq, det_Jq, w_R_proj, sigma_R_proj (2).
+_STACK = 15
 
 
 def _stacked(robot: Robot, jit: bool) -> ca.Function:
@@ -416,7 +430,7 @@ def evaluate_points(
     if jit is None:
         jit = n >= JIT_MIN_POINTS
     _, buf, trigger = _mapped(robot, chunk, workers, jit)
-    out = np.empty((n_chunks * chunk, _STACK))  # column-major (12, n): row k is pose k
+    out = np.empty((n_chunks * chunk, _STACK))  # column-major (15, n): row k is pose k
     block = np.empty((chunk, 3))
     for c in range(n_chunks):
         s, e = c * chunk, min((c + 1) * chunk, n)
@@ -430,6 +444,7 @@ def evaluate_points(
     w_T, w_R = out[:, 0], out[:, 1]
     sig_T, sig_R, root_args = out[:, 2:5], out[:, 5:7], out[:, 7:10]
     rcond, det = out[:, 10], out[:, 11]
+    w_Rp = out[:, 12]
     ref = robot.params.workspace.centre if reference_eta is None else reference_eta
     ref_sign = np.sign(float(dme_functions(robot).dme_indices(np.asarray(ref, float))[6]))
     g = robot.params.geometry
@@ -441,6 +456,7 @@ def evaluate_points(
         | ~(rcond >= SINGULAR_RCOND)
         | ~(w_T > W_SINGULAR)
         | ~(w_R > W_SINGULAR)
+        | ~(w_Rp > W_SINGULAR)
     )
     beyond = ~(np.sign(det) == ref_sign)
     status = np.select(
@@ -452,6 +468,7 @@ def evaluate_points(
     clean = {
         "w_T": np.where(ok, w_T, 0.0),
         "w_R": np.where(ok, w_R, 0.0),
+        "w_R_proj": np.where(ok, w_Rp, 0.0),
         "sigma_T": np.where(ok[:, None], sig_T, 0.0),
         "sigma_R": np.where(ok[:, None], sig_R, 0.0),
         "rcond_Jq": np.where(np.isfinite(rcond), rcond, 0.0),
@@ -522,6 +539,8 @@ def dme_map(
     safe = np.where(has, area, 1.0)
     w_GT = np.ma.MaskedArray(np.where(has, (wa * w_T.data).sum(axis=(1, 2)) / safe, 0.0), ~has)
     w_GR = np.ma.MaskedArray(np.where(has, (wa * w_R.data).sum(axis=(1, 2)) / safe, 0.0), ~has)
+    w_Rp = np.ma.MaskedArray(res["w_R_proj"].reshape(shape), mask=mask)
+    w_GRp = np.ma.MaskedArray(np.where(has, (wa * w_Rp.data).sum(axis=(1, 2)) / safe, 0.0), ~has)
     return DmeMap(
         z=z,
         theta=theta,
@@ -536,6 +555,8 @@ def dme_map(
             np.where(status == STATUS_UNREACHABLE, 0.0, res["det_Jq"].reshape(shape)),
             mask=status == STATUS_UNREACHABLE,
         ),
+        w_R_proj=w_Rp,
+        w_GR_proj=w_GRp,
         robot=robot.params.name,
         seconds=seconds,
     )
@@ -555,6 +576,8 @@ NPZ_KEYS = (
     "w_G_valid",
     "valid_fraction",
     "det_Jq",
+    "w_R_proj",
+    "w_GR_proj",
 )
 
 
@@ -565,7 +588,8 @@ def save_dme_map(path, m: DmeMap) -> None:
     status != 0: no value); status (nz, nt, np) int8 (0 ok, 1 unreachable, 2 singular,
     3 beyond a singularity); w_GT, w_GR (nz,) [-] (0 where w_G_valid is False);
     w_G_valid (nz,) bool; valid_fraction (nz,) [-]; det_Jq (nz, nt, np) [m^2/rad^2]
-    (0 where unreachable); robot (str).
+    (0 where unreachable); w_R_proj (nz, nt, np), w_GR_proj (nz,) [-] (as w_R, w_GR; see
+    DmeMap); robot (str).
     """
     np.savez_compressed(
         path,
@@ -580,6 +604,8 @@ def save_dme_map(path, m: DmeMap) -> None:
         w_G_valid=~np.ma.getmaskarray(m.w_GT),
         valid_fraction=m.valid_fraction,
         det_Jq=np.zeros(m.status.shape) if m.det_Jq is None else m.det_Jq.filled(0.0),
+        w_R_proj=np.zeros(m.status.shape) if m.w_R_proj is None else m.w_R_proj.filled(0.0),
+        w_GR_proj=np.zeros(m.z.shape) if m.w_GR_proj is None else m.w_GR_proj.filled(0.0),
         robot=np.array(m.robot),
     )
 
@@ -601,6 +627,8 @@ def load_dme_map(path) -> DmeMap:
             w_GR=np.ma.MaskedArray(d["w_GR"], mask=gmask),
             valid_fraction=d["valid_fraction"],
             det_Jq=np.ma.MaskedArray(d["det_Jq"], mask=status == STATUS_UNREACHABLE),
+            w_R_proj=np.ma.MaskedArray(d["w_R_proj"], mask=mask),
+            w_GR_proj=np.ma.MaskedArray(d["w_GR_proj"], mask=gmask),
             robot=str(d["robot"]),
         )
 

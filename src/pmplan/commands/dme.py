@@ -7,13 +7,15 @@ Writes to --out (default results/dme):
   status != 0 (no value there, never NaN); status (nz, nt, np) int8 (0 ok,
   1 unreachable, 2 singular, 3 beyond a singularity: det J_q of the other sign than
   at the workspace centre); w_GT, w_GR (nz,) with w_G_valid (nz,) bool;
-  valid_fraction (nz,); det_Jq (nz, nt, np) [m^2/rad^2] (0 where unreachable); robot.
+  valid_fraction (nz,); det_Jq (nz, nt, np) [m^2/rad^2] (0 where unreachable);
+  w_R_proj, w_GR_proj (as w_R, w_GR, for the projection of (46)); robot.
   ``pmplan.dme.load_dme_map`` reads it back with masks.
 - ``dme_global.csv``: z, w_GT, w_GR, valid_fraction (empty cells where no value);
 - ``dme_map.csv`` (with --csv): z, theta, phi, status, w_T, w_R per grid point;
 - ``dme_maps.png`` (contour maps at --heights), ``dme_global.png`` (w_GT, w_GR against z);
 - ``summary.json``: robot, grid, counts of ok / unreachable / singular points, ranges,
-  the heights of the maxima of w_GT and w_GR, wall time.
+  the heights of the maxima of w_GT, w_GR and w_GR_proj (the rotational index of the
+  projection of the full DME (46); see pmplan.dme.DmeMap), wall time.
 """
 
 from __future__ import annotations
@@ -115,7 +117,7 @@ def run(args) -> int:
     if counts["ok"]:
         summary["w_T_range"] = [float(m.w_T.min()), float(m.w_T.max())]
         summary["w_R_range"] = [float(m.w_R.min()), float(m.w_R.max())]
-    for name, w in (("w_GT", m.w_GT), ("w_GR", m.w_GR)):
+    for name, w in (("w_GT", m.w_GT), ("w_GR", m.w_GR), ("w_GR_proj", m.w_GR_proj)):
         if w.count():
             k = int(np.ma.argmax(w))
             summary[f"{name}_max"] = {"z_m": float(z[k]), "value": float(w[k])}
@@ -127,12 +129,12 @@ def run(args) -> int:
         write_json(tmp / "summary.json", summary)
         title = f"{robot.params.name}: dynamic manipulability"
         save_figure(plot_dme_maps(m, args.heights, title=title), tmp / "dme_maps.png")
-        save_figure(plot_dme_global(m, title=title), tmp / "dme_global.png")
+        save_figure(plot_dme_global(m, title=title, projected=True), tmp / "dme_global.png")
     print(
         f"{z.size * theta.size * phi.size} poses in {m.seconds:.2f} s: "
         + ", ".join(f"{v} {k}" for k, v in counts.items())
     )
-    for name in ("w_GT", "w_GR"):
+    for name in ("w_GT", "w_GR", "w_GR_proj"):
         if f"{name}_max" in summary:
             mx = summary[f"{name}_max"]
             print(f"{name} max {mx['value']:.4f} at z = {1e3 * mx['z_m']:.1f} mm")

@@ -62,16 +62,20 @@ def plot_dme_maps(m, heights=(0.020, 0.040, 0.060, 0.080), levels: int = 10, tit
     return fig
 
 
-def plot_dme_global(m, others=None, title: str = ""):
+def plot_dme_global(m, others=None, title: str = "", projected: bool = False):
     """Figure: w_GT(z) and w_GR(z) against z [mm]; the maxima marked.
 
-    others: optional {label: DmeMap} drawn dashed for comparison.
+    others: optional {label: DmeMap} drawn dashed for comparison. projected: also draw
+    w_GR_proj (the rotational index of the projection of the full DME (46); DmeMap).
     """
     fig, ax = plt.subplots(figsize=(6.2, 3.8))
     series = [("", m, "-")] + [(lab, o, "--") for lab, o in (others or {}).items()]
     for lab, mm, ls in series:
         zmm = 1e3 * mm.z
-        for name, w, color in (("w_GT", mm.w_GT, "C0"), ("w_GR", mm.w_GR, "C1")):
+        curves = [("w_GT", mm.w_GT, "C0"), ("w_GR", mm.w_GR, "C1")]
+        if projected and mm.w_GR_proj is not None:
+            curves.append(("w_GR proj. (46)", mm.w_GR_proj, "C2"))
+        for name, w, color in curves:
             label = f"{name} {lab}".strip()
             ax.plot(zmm, w, ls, color=color, label=label)
             if w.count():

@@ -66,8 +66,16 @@ for name, m in maps.items():
     ("code", """plot_dme_maps(maps["physical"], title="physical preset");"""),
     (
         "code",
-        """plot_dme_global(maps["paper"], {"physical": maps["physical"]},
-                title="w_GT, w_GR: paper (solid), physical (dashed)");""",
+        """plot_dme_global(maps["paper"], {"physical": maps["physical"]}, projected=True,
+                title="paper (solid), physical (dashed)");""",
+    ),
+    (
+        "md",
+        """Green: `w_GR_proj`, the rotational index of the *projection* of the full DME (46) on the
+angular accelerations (σ₂/σ₁ of $\\tilde J_R \\tilde M^{-1}$). The paper's split (47) uses
+$\\tilde M \\tilde J_R^+$ instead, which is not that projection because $\\tilde J_R$ has rank 2.
+With the paper preset only the projection peaks near z ≈ 70 mm, as the paper reports
+(docs/dme.md).""",
     ),
     (
         "md",

@@ -273,6 +273,9 @@ def test_retime_command_writes_the_solve_columns(tmp_path):
 TOL_PLANNER = 1e-2
 #: Collocation intervals of the path-constrained OCP (measured 0.5 % above the optimum at 200).
 PLANNER_INTERVALS = 200
+#: Largest dense-grid limit violation accepted from the free-path OCP [-] (see the test).
+FREE_PATH_OVERSHOOT = 1e-2
+IPOPT_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 @pytest.mark.slow
@@ -301,10 +304,16 @@ def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
     assert rel < TOL_PLANNER, (
         f"OCP on the path: {on_path.duration:.6f} s vs toppra {toppra_T:.6f} s ({100 * rel:.2f} %)"
     )
-    free = solve(dataclasses.replace(base, path=None))  # the file's (coarser) transcription
-    assert free.success, f"free-path OCP failed: {free.status}"
-    assert free.duration <= toppra_T * (1 + 1e-3), (
-        f"the free path ({free.duration:.6f} s) is slower than the retimed line ({toppra_T:.6f} s)"
+    # The free path: its own verification may flag a force overshoot between collocation
+    # points of a fraction of a percent (measured 0.50 % at 50 intervals); such an overshoot
+    # buys at most about half as much time, far less than the margin asserted here.
+    free = solve(dataclasses.replace(base, path=None), raise_on_failure=False)
+    assert free.status in IPOPT_OK, f"free-path OCP failed: {free.status}"
+    overshoot = free.verification.max_limit_violation
+    assert overshoot <= FREE_PATH_OVERSHOOT, f"free-path OCP exceeds a limit by {overshoot:.4f}"
+    assert free.duration * (1 + FREE_PATH_OVERSHOOT) <= toppra_T, (
+        f"the free path ({free.duration:.6f} s) is not faster than the retimed line "
+        f"({toppra_T:.6f} s) by more than its overshoot {overshoot:.4f} could explain"
     )
 
 

@@ -282,21 +282,39 @@ def test_split_of_the_redundancy_does_not_matter(robots):
 MIN_FORCE = ROOT / "problems" / "paper_min_force.toml"
 
 
-@pytest.fixture(scope="module")
-def min_force_trajectory():
+#: Engine step along the planner's solution [s]: its jerk is piecewise constant, a
+#: rougher motion than (49); at 1.25 ms the difference is 9e-5 of peak, here 2e-5.
+MIN_FORCE_STEP = 6.25e-4
+
+
+def _planner_api():
     import pmplan
 
-    if not (hasattr(pmplan, "load_problem") and hasattr(pmplan, "solve")):
+    if hasattr(pmplan, "load_problem") and hasattr(pmplan, "solve"):
+        return pmplan.load_problem, pmplan.solve
+    try:  # before the lead exports them
+        from pmplan.planner import solve
+        from pmplan.problem_file import load_problem
+    except ImportError:
         pytest.skip("planner not available yet (pmplan.load_problem / pmplan.solve)")
+    return load_problem, solve
+
+
+@pytest.fixture(scope="module")
+def min_force_trajectory():
+    """The dense-grid solution of problems/paper_min_force.toml (solved once, ~20 s)."""
+    load_problem, solve = _planner_api()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = pmplan.solve(pmplan.load_problem(MIN_FORCE))
+        result = solve(load_problem(MIN_FORCE))
     return result.trajectory
 
 
 def test_forces_agree_along_min_force_solution(robots, preset, min_force_trajectory):
     """The solution of paper_min_force (dense grid), checked with both presets' engines."""
-    r = cc.engine_inverse_dynamics(robots[preset], min_force_trajectory)
+    r = cc.engine_inverse_dynamics(
+        robots[preset], min_force_trajectory, cc.EngineSettings(step=MIN_FORCE_STEP)
+    )
     err = np.abs(r.f_engine - r.f_model)
     k = np.unravel_index(np.argmax(err), err.shape)
     print(
@@ -308,6 +326,17 @@ def test_forces_agree_along_min_force_solution(robots, preset, min_force_traject
     )
     dev = np.abs(r.eta_engine - r.eta_plan).max()
     assert dev < TRACKING_TOL, f"{preset}: engine eta deviates by {dev:.3g}"
+
+
+@pytest.mark.slow
+def test_forward_check_along_min_force_solution(robots, preset, min_force_trajectory):
+    """Forward check along the planner's solution (h = 0.05 ms: its forces peak at 420 N)."""
+    r = cc.engine_forward_check(robots[preset], min_force_trajectory, cc.EngineSettings(step=5e-5))
+    print(
+        f"\n{preset} along paper_min_force: forward drift {1e3 * r.max_pos_error:.4f} mm, "
+        f"{np.degrees(r.max_ang_error):.4f} deg"
+    )
+    assert r.max_pos_error < FORWARD_POS_TOL and r.max_ang_error < FORWARD_ANG_TOL
 
 
 # -------------------------------------------------------------- convergence

@@ -83,11 +83,13 @@ class Limits:
 @dataclass(frozen=True)
 class TranscriptionOptions:
     """intervals: number of collocation intervals; degree: collocation points per
-    interval; scheme: 'radau' or 'legendre'; ipopt: options passed to IPOPT."""
+    interval; scheme: 'radau' or 'legendre'; check_midpoints: enforce the force and
+    speed limits also halfway between collocation points; ipopt: options for IPOPT."""
 
     intervals: int = 50
     degree: int = 3
     scheme: str = "radau"
+    check_midpoints: bool = False
     ipopt: dict[str, Any] = field(default_factory=dict)
 
 

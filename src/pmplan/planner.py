@@ -122,7 +122,7 @@ def dense_samples(nlp: CollocationNLP, raw: RawSolution, refine: int):
         ts.append((k + s) * h)
     ts.append([raw.T])
     xs.append(raw.X_end[:, None])
-    fs.append(f_pts[:, -1:])
+    fs.append(f_pts[:, [nlp.end_index]])
     t = np.concatenate(ts)
     x = np.hstack(xs)
     eta, eta_d, eta_dd = (np.asarray(v).T for v in nlp.to_eta.map(x.shape[1])(x))
@@ -235,7 +235,12 @@ def solve(
         raw=raw,
     )
     if raise_on_failure and not raw.success:
-        exc = SolveError(f"{problem.source}: IPOPT did not succeed: status {raw.status}")
+        exc = SolveError(
+            f"{problem.source}: IPOPT did not succeed: status {raw.status} after "
+            f"{raw.iterations} iterations; at its last iterate the largest limit violation "
+            f"is {ver.max_limit_violation:.3g} of the limit ({ver.worst_limit}): the problem "
+            "may be infeasible (check the limits and the duration)"
+        )
         exc.result = result
         raise exc
     if raise_on_failure and not ver.passed:

@@ -35,7 +35,7 @@ _SECTIONS = {
     "objective": set(OBJECTIVE_TERMS) | {"force_weights"},
     "limits": {"eta_lower", "eta_upper", "q_lower", "q_upper", "q_d_max", "f_max",
                "eta_d_max", "reach_margin", "singular_margin"},  # fmt: skip
-    "transcription": {"intervals", "degree", "scheme"},
+    "transcription": {"intervals", "degree", "scheme", "check_midpoints"},
     "verify": {"refine", "limit_tol", "force_tol"},
     "path": {"waypoints", "trajectory", "gridpoints"},
 }
@@ -231,7 +231,11 @@ def _transcription(rd: _Reader, t: dict, ipopt: Any) -> TranscriptionOptions:
     for key, value in ipopt.items():
         if isinstance(value, bool) or not isinstance(value, int | float | str):
             rd.fail(f"ipopt.{key}", value, "expected a number or a string")
+    mid = t.get("check_midpoints", False)
+    if not isinstance(mid, bool):
+        rd.fail("transcription.check_midpoints", mid, "expected true or false")
     return TranscriptionOptions(
+        check_midpoints=mid,
         intervals=rd.integer("transcription.intervals", t.get("intervals", 50), 2, 2000),
         degree=rd.integer("transcription.degree", t.get("degree", 3), 1, 9),
         scheme=scheme,

@@ -486,3 +486,23 @@ def deformation(robot, eta, eta_d, eta_dd, compatibility: str = "paper") -> Defo
     dfl, tw = (np.asarray(v) for v in fns.deformation(e.T, ed.T, edd.T))
     dfl, tw = dfl.reshape(2, n).T, tw.reshape(2, n).T
     return Deformation(dfl[0], tw[0]) if single else Deformation(dfl, tw)
+
+
+def deformation_point_function(robot, compatibility: str = "paper") -> ca.Function:
+    """For the planner: (eta, eta_d, eta_dd) -> delta (4,), compat_det.
+
+    delta = (deflection of links 1, 2 along u / l3 [-], twist of links 1, 2 [rad]),
+    so that both kinds weigh alike in deformation objectives; compat_det as in
+    ReactionFunctions (the planner keeps it away from zero).
+    """
+    fns = reaction_functions(robot, compatibility)
+    eta, eta_d, eta_dd = (ca.SX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
+    out = fns.reactions(eta=eta, eta_d=eta_d, eta_dd=eta_dd)
+    delta = ca.vertcat(out["deflection"] / robot.params.geometry.l3, out["twist"])
+    return ca.Function(
+        "deformation_point",
+        [eta, eta_d, eta_dd],
+        ca.cse([delta, out["compat_det"]]),
+        ["eta", "eta_d", "eta_dd"],
+        ["delta", "compat_det"],
+    )

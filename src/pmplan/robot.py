@@ -42,6 +42,7 @@ from .dynamics import (
     inverse_3x3,
     noc_matrices,
     reduced_dynamics,
+    stacked_inverse_dynamics,
 )
 from .dynamics import (
     dot as time_derivative,
@@ -160,7 +161,9 @@ class Robot:
         J_q_inv, det_Jq = inverse_3x3(J_q)
         terms = body_terms(pose, eta, eta_d, p)
         M_eta, h, _ = reduced_dynamics(terms, eta_d, p.g)
-        f_expr = J_q_inv.T @ (M_eta @ eta_dd + h)
+        # eq. (41) evaluated body by body from one stacked Jacobian (same f as
+        # J_q^-T (M_eta eta_dd + h), about 2/3 of the instructions).
+        f_expr = stacked_inverse_dynamics(pose, eta, eta_d, eta_dd, p)
 
         J_w_p = angular_velocity_jacobian(pose.R, eta)
         K_p = ca.vertcat(ca.jacobian(pose.P, eta), J_w_p)
@@ -344,3 +347,29 @@ class Robot:
         z = np.zeros_like(pts)
         out = self.actuation_forces(pts, z, z)
         return out[0] if single else out
+
+    # ------------------------------------------- structural and DME analyses
+    def joint_reactions(self, eta, eta_d, eta_dd, compatibility: str = "paper") -> dict:
+        """Every joint's wrench (F [N], M [N m] about the joint centre, base axes, proximal
+        on distal body): {"P1", "A1", "B1", ..., "B3": (6,) or (n, 6)} (pmplan.reactions).
+
+        compatibility: "paper" (eqs. 42-43: equal deflection and twist of links 1, 2)
+        or "energy" (stationary complementary energy; regular where "paper" is singular).
+        """
+        from .reactions import joint_reactions
+
+        return joint_reactions(self, eta, eta_d, eta_dd, compatibility)
+
+    def deformation(self, eta, eta_d, eta_dd, compatibility: str = "paper"):
+        """Compatible deformation of links 1 and 2: .deflection along u [m] and .twist
+        about the link axis [rad], (2,) or (n, 2) each (pmplan.reactions.Deformation)."""
+        from .reactions import deformation
+
+        return deformation(self, eta, eta_d, eta_dd, compatibility)
+
+    def dme_indices(self, eta):
+        """(w_T, w_R) dynamic manipulability indices in (0, 1] at eta (3,) or (n, 3)
+        (paper eq. 48, MODEL.md; pmplan.dme)."""
+        from .dme import dme_indices
+
+        return dme_indices(self, eta)

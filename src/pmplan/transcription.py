@@ -33,6 +33,8 @@ from .trajectory import quintic
 
 #: Smoothing of |f_i q_i_d| in the energy objective, relative to its scale.
 ENERGY_SMOOTHING = 1e-3
+#: Deformation objectives keep |compat_det| above this fraction of its start value.
+COMPAT_MARGIN = 0.1
 
 
 def collocation_coefficients(degree: int, scheme: str):
@@ -91,7 +93,10 @@ def point_function(robot, extra: ca.Function | None = None) -> ca.Function:
     if extra is not None:
         outs += extra(e, ed, edd) if extra.n_out() > 1 else [extra(e, ed, edd)]
         names += [extra.name_out(i) for i in range(extra.n_out())]
-    return ca.Function("model_point", [e, ed, edd], outs, ["eta", "eta_d", "eta_dd"], names)
+    # The calls are inlined (SX); cse merges what they share (the inverse kinematics).
+    return ca.Function(
+        "model_point", [e, ed, edd], ca.cse(outs), ["eta", "eta_d", "eta_dd"], names
+    )
 
 
 @dataclass
@@ -132,6 +137,7 @@ class CollocationNLP:
     build_time: float
     ipopt_options: dict[str, Any]
     point_index: np.ndarray  # (N, d+1): column of each (interval, tau) among the points
+    end_index: int  # column of the final state among the points
 
     @property
     def n_variables(self) -> int:
@@ -149,7 +155,7 @@ class CollocationNLP:
             "ipopt.print_level": 5 if verbose else 0,
             "print_time": False,
             "ipopt.sb": "yes",
-            "ipopt.tol": 1e-8,
+            "ipopt.tol": 1e-6,
             "ipopt.max_iter": 1000,
         }
         opts.update({f"ipopt.{k}": v for k, v in self.ipopt_options.items()})
@@ -250,7 +256,7 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
     peak = ca.MX.sym("peak") if problem.objective.get("force_peak", 0) else None
     dpeak = ca.MX.sym("dpeak") if problem.objective.get("deformation_peak", 0) else None
     T = Ts * T_ref if Ts is not None else ca.MX(T_ref)
-    h = T / N
+    hk = ca.repmat(T / N, N, 1)  # interval lengths [s]
     X = [ca.diag(ca.DM(x_scale)) @ Xk for Xk in Xs]
     X_end = ca.DM(x_scale) * Xe
     U = ca.diag(ca.DM(u_scale)) @ Us
@@ -262,10 +268,19 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
         for j in range(d if radau else d + 1):
             idx[k, j] = len(cols)
             cols.append(X[k][:, j])
+    end_index = len(cols)
     cols.append(X_end)
     if radau:
         idx[:-1, d] = idx[1:, 0]
-        idx[-1, d] = len(cols) - 1
+        idx[-1, d] = end_index
+    # Limits hold between the collocation points too: check them also halfway
+    # between consecutive points (the state polynomial there is linear in X).
+    if opt.check_midpoints and (lim.f_max is not None or lim.q_d_max is not None):
+        mids = 0.5 * (tau[:-1] + tau[1:])
+        Lm = lagrange_matrix(tau, mids)
+        for k in range(N):
+            for m in range(len(mids)):
+                cols.append(X[k] @ ca.DM(Lm[m]))
     n_pts = len(cols)
     Xp = ca.horzcat(*cols)
     E, Ed, Edd = to_eta.map(n_pts)(Xp)
@@ -288,7 +303,7 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
             xp = sum(C[j, r] * X[k][:, j] for j in range(d + 1))
             xr = X[k][:, r]
             rhs = ca.vertcat(xr[n:], U[:, k])
-            add(N * inv_x * (xp - h * rhs), 0.0, 0.0)
+            add(N * inv_x * (xp - hk[k] * rhs), 0.0, 0.0)
         x_end_k = sum(D[j] * X[k][:, j] for j in range(d + 1))
         nxt = X[k + 1][:, 0] if k < N - 1 else X_end
         add(inv_x * (x_end_k - nxt), 0.0, 0.0)
@@ -317,31 +332,34 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
             add(Ed / lim.eta_d_max[:, None], -1.0, 1.0)
 
     # ---- objective terms (at the collocation points tau_1..tau_d)
-    wq = np.concatenate([quad] * N)
+    wq = ca.kron(hk, ca.DM(quad))  # quadrature weights [s] of the collocation points
     qidx = idx[:, 1:].ravel()
     Wf = ca.DM(problem.force_weights)
     fq = f[:, list(qidx)]
     terms: dict[str, ca.MX] = {}
     obj = problem.objective
     if obj.get("force_l2", 0):
-        terms["force_l2"] = h * ca.sum2(ca.DM(wq).T * ca.sum1(Wf * fq**2))
+        terms["force_l2"] = ca.dot(wq, ca.sum1(Wf * fq**2).T)
     if obj.get("energy", 0):
         qd = pts["q_d"][:, list(qidx)]
         p = fq * qd
         eps = ENERGY_SMOOTHING * _force_ref(problem) * float(np.max(x_scale[:n]))
-        terms["energy"] = h * ca.sum2(ca.DM(wq).T * ca.sum1(ca.sqrt(p**2 + eps**2)))
+        terms["energy"] = ca.dot(wq, ca.sum1(ca.sqrt(p**2 + eps**2)).T)
     if peak is not None:
         terms["force_peak"] = peak * _force_ref(problem)
     if obj.get("time", 0):
         terms["time"] = T
+    dref = 1.0
     if wants_def:
-        delta = pts[pf.name_out(5)]
+        delta = pts["delta"]
+        # Keep the compatibility conditions regular (see pmplan.reactions: the paper's
+        # conditions are singular at some poses): |compat_det| >= COMPAT_MARGIN x start.
+        cd0 = float(extra(*_start_state(problem))[1])
+        add(np.sign(cd0) * pts["compat_det"], COMPAT_MARGIN * abs(cd0), np.inf)
+        dref = max(float(np.max(np.abs(_guess_outputs(problem, extra)))), 1e-9)
         if obj.get("deformation_l2", 0):
-            terms["deformation_l2"] = h * ca.sum2(
-                ca.DM(wq).T * ca.sum1(delta[:, list(qidx)] ** 2)
-            )
+            terms["deformation_l2"] = ca.dot(wq, ca.sum1(delta[:, list(qidx)] ** 2).T)
         if dpeak is not None:
-            dref = 1.0
             add(ca.vertcat(dpeak - delta / dref, dpeak + delta / dref), 0.0, np.inf)
             terms["deformation_peak"] = dpeak * dref
 
@@ -395,7 +413,7 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
     refs = np.asarray(eval_terms(x0v)).ravel() if terms else np.zeros(0)
     term_refs = {}
     J = 0
-    fixed_refs = {"force_peak": _force_ref(problem), "deformation_peak": 1.0}
+    fixed_refs = {"force_peak": _force_ref(problem), "deformation_peak": dref}
     for i, name in enumerate(terms):
         ref = fixed_refs.get(name, refs[i])
         ref = float(ref) if np.isfinite(ref) and ref > 0 else 1.0
@@ -430,6 +448,7 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
         build_time=build_time,
         ipopt_options=dict(opt.ipopt),
         point_index=idx,
+        end_index=end_index,
     )
     return nlp_obj
 
@@ -438,8 +457,20 @@ def _or_inf(v) -> np.ndarray:
     return np.full(3, np.inf) if v is None else np.asarray(v, float)
 
 
+def _start_state(problem: Problem):
+    """(eta, eta_d, eta_dd) at the start, (3,) each."""
+    if problem.path is None:
+        return problem.start.eta, problem.start.eta_d, problem.start.eta_dd
+    return problem.path.eta(np.array([0.0]))[0], np.zeros(3), np.zeros(3)
+
+
 def _guess_forces(problem: Problem) -> np.ndarray:
     """Actuator forces (n, 3) [N] of the quintic guess (boundary states included)."""
+    return _guess_outputs(problem, None)
+
+
+def _guess_outputs(problem: Problem, fn: ca.Function | None) -> np.ndarray:
+    """fn's first output (n, k) on the quintic guess; the forces (n, 3) [N] if fn is None."""
     T = problem.horizon.duration if not problem.horizon.free else problem.horizon.guess
     if problem.path is None:
         tr = quintic(np.linspace(0, T, 101), problem.start.eta, problem.end.eta, T)
@@ -450,15 +481,17 @@ def _guess_forces(problem: Problem) -> np.ndarray:
         eta, es, ess = problem.path.eta(s), problem.path.eta_s(s), problem.path.eta_ss(s)
         eta_d = es * sd[:, None]
         eta_dd = es * sdd[:, None] + ess * (sd**2)[:, None]
-    return problem.robot.actuation_forces(eta, eta_d, eta_dd)
+    if fn is None:
+        return problem.robot.actuation_forces(eta, eta_d, eta_dd)
+    return np.asarray(fn(eta.T, eta_d.T, eta_dd.T)[0]).T
 
 
 def _force_ref(problem: Problem) -> float:
     """A force scale [N]: the static force at the start pose, at least 1 N."""
-    f = problem.robot.static_forces(problem.start.eta if problem.path is None else problem.path.eta(np.array([0.0]))[0])
+    f = problem.robot.static_forces(_start_state(problem)[0])
     return max(float(np.max(np.abs(f))), 1.0)
 
 
 def _det_sign(problem: Problem) -> float:
-    eta0 = problem.start.eta if problem.path is None else problem.path.eta(np.array([0.0]))[0]
-    return float(problem.robot.inverse_kinematics(eta0).det_Jq)
+    """det(J_q) at the start pose: the sign kept along the trajectory."""
+    return float(problem.robot.inverse_kinematics(_start_state(problem)[0]).det_Jq)

@@ -1,0 +1,198 @@
+"""The planner: shipped problems solved and verified, bounds reached, failures reported.
+
+Independent references: the static force at the boundary poses (a lower bound of
+any trajectory's peak force), the paper's quintic through the model, the model
+re-evaluated on the solution's dense grid, and convergence under refinement.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pmplan
+from pmplan.cli import main as cli_main
+from pmplan.errors import SolveError, VerificationError
+from pmplan.problem_file import load_problem
+from pmplan.trajectory import paper_trajectory, quintic
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+#: The min-peak solution must come within this fraction of the static bound.
+PEAK_BOUND_TOL = 5e-3
+#: Limits on the dense grid: at most this relative violation.
+LIMIT_TOL = 5e-3
+#: Boundary states of the dense trajectory: absolute tolerance (SI).
+BOUNDARY_TOL = 1e-7
+
+warnings.filterwarnings("ignore", category=pmplan.params.PhysicalConsistencyWarning)
+
+_SOLVED: dict[str, pmplan.planner.Result] = {}
+
+
+def solved(name: str) -> tuple[pmplan.ocp.Problem, pmplan.planner.Result]:
+    """Each shipped problem solved once per test session."""
+    problem = load_problem(PROBLEMS / f"{name}.toml")
+    if name not in _SOLVED:
+        _SOLVED[name] = pmplan.solve(problem)
+    return problem, _SOLVED[name]
+
+
+def check_limits_and_boundaries(problem, result):
+    """Re-evaluate forces, q, q_d with the model on the dense grid; check every limit."""
+    traj = result.trajectory
+    robot = problem.robot
+    lim = problem.limits
+    f = robot.actuation_forces(traj.eta, traj.eta_d, traj.eta_dd)
+    np.testing.assert_allclose(
+        f, result.f, atol=1e-9, err_msg="Result forces differ from the model's on the dense grid"
+    )
+    span = lim.eta_upper - lim.eta_lower
+    assert np.all(traj.eta >= lim.eta_lower - LIMIT_TOL * span), "below the workspace box"
+    assert np.all(traj.eta <= lim.eta_upper + LIMIT_TOL * span), "above the workspace box"
+    if lim.f_max is not None:
+        worst = np.max(np.abs(f) / lim.f_max)
+        assert worst <= 1 + LIMIT_TOL, f"|f| exceeds f_max by {worst - 1:.2e} (relative)"
+    q_d = robot.actuator_velocities(traj.eta, traj.eta_d)
+    if lim.q_d_max is not None:
+        assert np.max(np.abs(q_d) / lim.q_d_max) <= 1 + LIMIT_TOL, "|q_d| exceeds q_d_max"
+    q = np.column_stack([traj.extra[f"q{i}"] for i in (1, 2, 3)])
+    if lim.q_lower is not None:
+        assert np.all(q >= lim.q_lower - 1e-6), "stroke: q below q_lower"
+        assert np.all(q <= lim.q_upper + 1e-6), "stroke: q above q_upper"
+    for k, b in ((0, problem.start), (-1, problem.end)):
+        np.testing.assert_allclose(traj.eta[k], b.eta, atol=BOUNDARY_TOL, err_msg="boundary eta")
+        np.testing.assert_allclose(traj.eta_d[k], b.eta_d, atol=1e-6, err_msg="boundary eta_d")
+        np.testing.assert_allclose(traj.eta_dd[k], b.eta_dd, atol=1e-4, err_msg="boundary eta_dd")
+
+
+@pytest.mark.parametrize(
+    "path", sorted(PROBLEMS.glob("*.toml")), ids=lambda p: p.name
+)
+def test_every_shipped_problem_loads(path):
+    problem = load_problem(path)
+    assert problem.objective, "no objective"
+    assert problem.robot.params.geometry.l3 > 0
+
+
+def test_min_peak_force_reaches_the_static_bound():
+    problem, result = solved("paper_min_peak_force")
+    robot = problem.robot
+    bound = max(
+        np.max(np.abs(robot.static_forces(problem.start.eta))),
+        np.max(np.abs(robot.static_forces(problem.end.eta))),
+    )
+    peak = float(np.max(result.peak_forces))
+    assert peak >= bound * (1 - 1e-9), f"peak {peak} N below the static bound {bound} N?"
+    assert peak <= bound * (1 + PEAK_BOUND_TOL), (
+        f"peak {peak:.3f} N not within {PEAK_BOUND_TOL:.1%} of the static bound {bound:.3f} N"
+    )
+    check_limits_and_boundaries(problem, result)
+
+
+def test_min_force_beats_the_paper_quintic():
+    problem, result = solved("paper_min_force")
+    tr = paper_trajectory(2001)
+    f = problem.robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd)
+    quintic_l2 = float(np.trapezoid(np.sum(f**2, axis=1), tr.t))
+    print(f"integral f^T f dt: quintic (49) {quintic_l2:.1f}, optimum {result.force_l2:.1f} N^2 s")
+    assert result.force_l2 < 0.8 * quintic_l2, (
+        f"optimum {result.force_l2:.1f} not well below the quintic's {quintic_l2:.1f} N^2 s"
+    )
+    check_limits_and_boundaries(problem, result)
+
+
+def test_min_time_holds_force_limit_and_is_bang_bang():
+    problem, result = solved("paper_min_time")
+    check_limits_and_boundaries(problem, result)
+    f = result.f
+    assert 0.02 < result.duration < 0.5, f"duration {result.duration} s"
+    # A time optimum keeps some force limit nearly active almost everywhere.
+    near = np.max(np.abs(f), axis=1) >= 0.95 * problem.limits.f_max[0]
+    assert near.mean() > 0.8, f"a force limit is active only {near.mean():.0%} of the time"
+    # The quintic of the same duration violates the limit (it is a different motion).
+    tr = quintic(result.trajectory.t, problem.start.eta, problem.end.eta, result.duration)
+    fq = problem.robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd)
+    assert np.max(np.abs(fq)) > problem.limits.f_max[0], "quintic of the same duration fits?"
+
+
+def test_physical_preset_problem_with_strokes_and_speeds():
+    problem, result = solved("physical_min_force")
+    check_limits_and_boundaries(problem, result)
+    assert problem.limits.q_d_max is not None and problem.limits.q_lower is not None
+
+
+def test_min_deformation_lowers_the_deformation():
+    from pmplan.reactions import deformation
+
+    problem, result = solved("paper_min_deformation")
+    check_limits_and_boundaries(problem, result)
+    _, ref = solved("paper_min_force")
+    l3 = problem.robot.params.geometry.l3
+
+    def integral(traj):
+        d = deformation(problem.robot, traj.eta, traj.eta_d, traj.eta_dd)
+        delta2 = np.sum((d.deflection / l3) ** 2, axis=1) + np.sum(d.twist**2, axis=1)
+        return float(np.trapezoid(delta2, traj.t))
+
+    mine, other = integral(result.trajectory), integral(ref.trajectory)
+    assert mine < other, f"deformation integral {mine:.3e} not below min-force's {other:.3e}"
+
+
+def test_objective_converges_with_refinement():
+    problem = load_problem(PROBLEMS / "paper_min_peak_force.toml")
+    values = []
+    for n, d in ((6, 2), (12, 3), (24, 3)):
+        tr = dataclasses.replace(problem.transcription, intervals=n, degree=d)
+        r = pmplan.solve(dataclasses.replace(problem, transcription=tr))
+        values.append(r.terms["force_peak"])
+    steps = np.abs(np.diff(values))
+    assert steps[-1] <= steps[0] + 1e-9, f"objective does not settle: {values}"
+    assert steps[-1] / values[-1] < 1e-2, f"last refinement changes the objective: {values}"
+
+
+def test_ipopt_failure_is_a_failure(tmp_path):
+    problem = load_problem(PROBLEMS / "infeasible_too_fast.toml")
+    with pytest.raises(SolveError, match="IPOPT did not succeed") as exc:
+        pmplan.solve(problem)
+    assert not exc.value.result.success
+    out = tmp_path / "out"
+    rc = cli_main(["solve", str(PROBLEMS / "infeasible_too_fast.toml"), "--out", str(out), "--quiet"])
+    assert rc == 1, "an infeasible problem must exit non-zero"
+    assert not out.exists(), "a failed solve wrote output"
+    assert not list(tmp_path.iterdir()), "a failed solve left temporary files"
+
+
+def test_verification_failure_is_a_failure(tmp_path):
+    problem = load_problem(PROBLEMS / "paper_min_peak_force.toml")
+    strict = dataclasses.replace(problem.verify, force_tol=0.0)
+    with pytest.raises(VerificationError, match="verification failed"):
+        pmplan.solve(dataclasses.replace(problem, verify=strict))
+
+
+def test_cli_solve_writes_the_documented_outputs(tmp_path, capsys):
+    src = PROBLEMS / "paper_min_peak_force.toml"
+    text = src.read_text().replace('"robots/paper.toml"', f'"{PROBLEMS / "robots/paper.toml"}"')
+    text = text.replace("intervals = 20", "intervals = 8")
+    prob = tmp_path / "p.toml"
+    prob.write_text(text)
+    out = tmp_path / "res"
+    assert cli_main(["solve", str(prob), "--out", str(out), "--quiet"]) == 0
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    expected = (
+        "t z theta phi z_d theta_d phi_d z_dd theta_dd phi_dd x y q1 q2 q3 q1_d q2_d q3_d f1 f2 f3"
+    ).split()
+    assert header == expected, f"trajectory.csv columns {header}"
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("status", "objective", "peak_abs_force_N", "force_l2_N2s", "duration_s",
+                "iterations", "build_time_s", "solve_time_s", "verification"):  # fmt: skip
+        assert key in summary, f"summary.json lacks {key}"
+    assert (out / "solution.png").stat().st_size > 1000
+    # existing results are not overwritten without --force
+    assert cli_main(["solve", str(prob), "--out", str(out), "--quiet"]) == 2
+    assert "exists" in capsys.readouterr().err

@@ -285,6 +285,9 @@ MIN_FORCE = ROOT / "problems" / "paper_min_force.toml"
 #: Engine step along the planner's solution [s]: its jerk is piecewise constant, a
 #: rougher motion than (49); at 1.25 ms the difference is 9e-5 of peak, here 2e-5.
 MIN_FORCE_STEP = 6.25e-4
+#: Along it, the engine's platform drifts from eta by the index-2 position drift, O(h^2):
+#: 1.1e-5 at 0.625 ms (4.5e-5 at 1.25 ms) [m, rad]; the bound leaves room for new solutions.
+MIN_FORCE_TRACKING_TOL = 1e-4
 
 
 def _planner_api():
@@ -325,7 +328,7 @@ def test_forces_agree_along_min_force_solution(robots, preset, min_force_traject
         f"{preset}: forces differ by {err.max():.3g} N at t={r.t[k[0]]:.4f} s, f{k[1] + 1}"
     )
     dev = np.abs(r.eta_engine - r.eta_plan).max()
-    assert dev < TRACKING_TOL, f"{preset}: engine eta deviates by {dev:.3g}"
+    assert dev < MIN_FORCE_TRACKING_TOL, f"{preset}: engine eta deviates by {dev:.3g}"
 
 
 @pytest.mark.slow

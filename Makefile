@@ -21,6 +21,7 @@ run: $(STAMP)
 ## The whole test suite (lint included).
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 ## The longer checks, marked `slow`.

@@ -51,23 +51,37 @@ def main() -> None:
     ap.add_argument("--degree", type=int, default=3)
     ap.add_argument("--only", nargs="*", default=None)
     args = ap.parse_args()
-    print(f"{'problem':24s} {'build s':>8s} {'solve s':>8s} {'iter':>5s} {'peak MB':>8s} "
-          f"{'status':>28s} {'ref s':>6s} {'ratio':>6s}")
+    print(
+        f"{'problem':24s} {'build s':>8s} {'solve s':>8s} {'iter':>5s} {'peak MB':>8s} "
+        f"{'status':>28s} {'ref s':>6s} {'ratio':>6s}"
+    )
     for name in args.only or PROBLEMS:
         runs = []
         for _ in range(args.repeat):
             out = subprocess.run(
-                [sys.executable, "-c", CHILD, str(ROOT / "problems" / f"{name}.toml"),
-                 str(args.intervals), str(args.degree)],
-                capture_output=True, text=True, check=True,
+                [
+                    sys.executable,
+                    "-c",
+                    CHILD,
+                    str(ROOT / "problems" / f"{name}.toml"),
+                    str(args.intervals),
+                    str(args.degree),
+                ],
+                capture_output=True,
+                text=True,
+                check=True,
             )
             runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
-        med = {k: statistics.median(r[k] for r in runs) for k in ("build", "solve", "iterations",
-                                                                   "maxrss_MB")}
+        med = {
+            k: statistics.median(r[k] for r in runs)
+            for k in ("build", "solve", "iterations", "maxrss_MB")
+        }
         ref = REFERENCE_S.get(name)
         ratio = f"{ref / med['solve']:6.1f}" if ref else "     -"
-        print(f"{name:24s} {med['build']:8.2f} {med['solve']:8.2f} {med['iterations']:5.0f} "
-              f"{med['maxrss_MB']:8.0f} {runs[-1]['status']:>28s} {ref or '-':>6} {ratio}")
+        print(
+            f"{name:24s} {med['build']:8.2f} {med['solve']:8.2f} {med['iterations']:5.0f} "
+            f"{med['maxrss_MB']:8.0f} {runs[-1]['status']:>28s} {ref or '-':>6} {ratio}"
+        )
 
 
 if __name__ == "__main__":

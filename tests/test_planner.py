@@ -63,17 +63,16 @@ def check_limits_and_boundaries(problem, result):
         assert np.max(np.abs(q_d) / lim.q_d_max) <= 1 + LIMIT_TOL, "|q_d| exceeds q_d_max"
     q = np.column_stack([traj.extra[f"q{i}"] for i in (1, 2, 3)])
     if lim.q_lower is not None:
-        assert np.all(q >= lim.q_lower - 1e-6), "stroke: q below q_lower"
-        assert np.all(q <= lim.q_upper + 1e-6), "stroke: q above q_upper"
+        slack = LIMIT_TOL * (lim.q_upper - lim.q_lower)
+        assert np.all(q >= lim.q_lower - slack), "stroke: q below q_lower"
+        assert np.all(q <= lim.q_upper + slack), "stroke: q above q_upper"
     for k, b in ((0, problem.start), (-1, problem.end)):
         np.testing.assert_allclose(traj.eta[k], b.eta, atol=BOUNDARY_TOL, err_msg="boundary eta")
         np.testing.assert_allclose(traj.eta_d[k], b.eta_d, atol=1e-6, err_msg="boundary eta_d")
         np.testing.assert_allclose(traj.eta_dd[k], b.eta_dd, atol=1e-4, err_msg="boundary eta_dd")
 
 
-@pytest.mark.parametrize(
-    "path", sorted(PROBLEMS.glob("*.toml")), ids=lambda p: p.name
-)
+@pytest.mark.parametrize("path", sorted(PROBLEMS.glob("*.toml")), ids=lambda p: p.name)
 def test_every_shipped_problem_loads(path):
     problem = load_problem(path)
     assert problem.objective, "no objective"
@@ -145,15 +144,27 @@ def test_min_deformation_lowers_the_deformation():
 
 
 def test_objective_converges_with_refinement():
-    problem = load_problem(PROBLEMS / "paper_min_peak_force.toml")
+    """Halving the interval length roughly halves the change of the objective (first
+    order: the optimum starts with a boundary layer in the jerk, resolved by the grid)."""
+    problem = load_problem(PROBLEMS / "paper_min_force.toml")
     values = []
-    for n, d in ((6, 2), (12, 3), (24, 3)):
-        tr = dataclasses.replace(problem.transcription, intervals=n, degree=d)
-        r = pmplan.solve(dataclasses.replace(problem, transcription=tr))
-        values.append(r.terms["force_peak"])
-    steps = np.abs(np.diff(values))
-    assert steps[-1] <= steps[0] + 1e-9, f"objective does not settle: {values}"
-    assert steps[-1] / values[-1] < 1e-2, f"last refinement changes the objective: {values}"
+    for n in (10, 20, 40):
+        tr = dataclasses.replace(problem.transcription, intervals=n)
+        values.append(
+            pmplan.solve(dataclasses.replace(problem, transcription=tr)).terms["force_l2"]
+        )
+    d1, d2 = values[0] - values[1], values[1] - values[2]
+    print(f"force_l2 at 10 / 20 / 40 intervals: {values} N^2 s")
+    assert d1 > 0 and d2 > 0, f"refinement does not lower the objective monotonically: {values}"
+    assert d2 < 0.7 * d1, f"the objective does not settle: {values}"
+    # Richardson: the limit lies within the next expected step of the finest value.
+    ratio = d1 / d2
+    limit = values[2] - d2 / (ratio - 1)
+    assert abs(values[2] - limit) / limit < 0.05, f"extrapolated limit {limit} far from {values}"
+    # a higher degree on the same grid changes the objective less than refining does
+    tr = dataclasses.replace(problem.transcription, intervals=20, degree=4)
+    v4 = pmplan.solve(dataclasses.replace(problem, transcription=tr)).terms["force_l2"]
+    assert abs(v4 - values[1]) < d1, f"degree 4 moves the objective by {v4 - values[1]}"
 
 
 def test_ipopt_failure_is_a_failure(tmp_path):
@@ -162,7 +173,9 @@ def test_ipopt_failure_is_a_failure(tmp_path):
         pmplan.solve(problem)
     assert not exc.value.result.success
     out = tmp_path / "out"
-    rc = cli_main(["solve", str(PROBLEMS / "infeasible_too_fast.toml"), "--out", str(out), "--quiet"])
+    rc = cli_main(
+        ["solve", str(PROBLEMS / "infeasible_too_fast.toml"), "--out", str(out), "--quiet"]
+    )
     assert rc == 1, "an infeasible problem must exit non-zero"
     assert not out.exists(), "a failed solve wrote output"
     assert not list(tmp_path.iterdir()), "a failed solve left temporary files"

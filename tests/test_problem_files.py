@@ -52,50 +52,138 @@ def test_the_valid_fixture_loads(tmp_path):
 BAD = [
     # (what, edit of VALID, key named in the error, text of the reason)
     ("missing robot", lambda s: s.replace(f'robot = "{ROBOT}"', ""), "robot", "missing key"),
-    ("robot file absent", lambda s: s.replace(ROBOT, "/no/such.toml"), "robot", "no such robot file"),
+    (
+        "robot file absent",
+        lambda s: s.replace(ROBOT, "/no/such.toml"),
+        "robot",
+        "no such robot file",
+    ),
     ("robot not a string", lambda s: s.replace(f'"{ROBOT}"', "3"), "robot", "expected a file name"),
     ("unknown top key", lambda s: "colour = 1\n" + s, "colour", "unknown key"),
-    ("unknown section key", lambda s: s.replace("[horizon]", "[horizon]\nlength = 2"),
-     "horizon.length", "unknown key"),
-    ("negative duration", lambda s: s.replace("duration = 0.5", "duration = -1"),
-     "horizon.duration", "must be positive"),
-    ("duration a word", lambda s: s.replace("duration = 0.5", 'duration = "long"'),
-     "horizon.duration", 'or "free"'),
-    ("bounds without free", lambda s: s.replace("duration = 0.5", "duration = 0.5\nlower = 0.1"),
-     "horizon.lower", "only with"),
-    ("free bounds reversed", lambda s: s.replace("duration = 0.5", 'duration = "free"\nlower = 2.0\nupper = 1.0'),
-     "horizon.upper", "must exceed"),
-    ("eta of 2 numbers", lambda s: s.replace("eta = [0.020, -0.17, -0.17]", "eta = [0.02, 0.1]"),
-     "start.eta", "list of 3 numbers"),
-    ("eta with a string", lambda s: s.replace("eta = [0.020, -0.17, -0.17]", 'eta = [0.02, "a", 0]'),
-     "start.eta", "expected a number"),
-    ("start outside the box", lambda s: s.replace("eta = [0.020, -0.17, -0.17]", "eta = [0.2, 0, 0]"),
-     "start.eta", "outside the workspace box"),
-    ("unreachable start", lambda s: s.replace("eta = [0.020, -0.17, -0.17]", "eta = [0.2, 0, 0]")
-     + "\n", "start.eta", "outside"),
+    (
+        "unknown section key",
+        lambda s: s.replace("[horizon]", "[horizon]\nlength = 2"),
+        "horizon.length",
+        "unknown key",
+    ),
+    (
+        "negative duration",
+        lambda s: s.replace("duration = 0.5", "duration = -1"),
+        "horizon.duration",
+        "must be positive",
+    ),
+    (
+        "duration a word",
+        lambda s: s.replace("duration = 0.5", 'duration = "long"'),
+        "horizon.duration",
+        'or "free"',
+    ),
+    (
+        "bounds without free",
+        lambda s: s.replace("duration = 0.5", "duration = 0.5\nlower = 0.1"),
+        "horizon.lower",
+        "only with",
+    ),
+    (
+        "free bounds reversed",
+        lambda s: s.replace("duration = 0.5", 'duration = "free"\nlower = 2.0\nupper = 1.0'),
+        "horizon.upper",
+        "must exceed",
+    ),
+    (
+        "eta of 2 numbers",
+        lambda s: s.replace("eta = [0.020, -0.17, -0.17]", "eta = [0.02, 0.1]"),
+        "start.eta",
+        "list of 3 numbers",
+    ),
+    (
+        "eta with a string",
+        lambda s: s.replace("eta = [0.020, -0.17, -0.17]", 'eta = [0.02, "a", 0]'),
+        "start.eta",
+        "expected a number",
+    ),
+    (
+        "start outside the box",
+        lambda s: s.replace("eta = [0.020, -0.17, -0.17]", "eta = [0.2, 0, 0]"),
+        "start.eta",
+        "outside the workspace box",
+    ),
+    (
+        "unreachable start",
+        lambda s: s.replace("eta = [0.020, -0.17, -0.17]", "eta = [0.2, 0, 0]") + "\n",
+        "start.eta",
+        "outside",
+    ),
     ("no objective", lambda s: s.replace("force_l2 = 1.0", ""), "objective", "positive weight"),
-    ("negative weight", lambda s: s.replace("force_l2 = 1.0", "force_l2 = -1.0"),
-     "objective.force_l2", "non-negative"),
-    ("unknown objective", lambda s: s.replace("force_l2 = 1.0", "jerk = 1.0"),
-     "objective.jerk", "unknown key"),
-    ("time with fixed duration", lambda s: s.replace("force_l2 = 1.0", "time = 1.0"),
-     "objective.time", "free"),
-    ("force limit below statics", lambda s: s.replace("reach_margin = 0.05", "f_max = 10.0"),
-     "limits.f_max", "static force"),
-    ("zero speed limit", lambda s: s.replace("reach_margin = 0.05", "q_d_max = 0"),
-     "limits.q_d_max", "must be positive"),
-    ("box reversed", lambda s: s.replace("reach_margin = 0.05", "eta_lower = [0.1, 0, 0]\neta_upper = [0.0, 1, 1]"),
-     "limits.eta_upper", "must exceed"),
-    ("bad scheme", lambda s: s.replace("intervals = 10", 'intervals = 10\nscheme = "euler"'),
-     "transcription.scheme", "radau"),
-    ("too few intervals", lambda s: s.replace("intervals = 10", "intervals = 1"),
-     "transcription.intervals", "between"),
-    ("float intervals", lambda s: s.replace("intervals = 10", "intervals = 10.5"),
-     "transcription.intervals", "integer"),
-    ("ipopt option a list", lambda s: s + "\n[ipopt]\ntol = [1]\n", "ipopt.tol", "number or a string"),
+    (
+        "negative weight",
+        lambda s: s.replace("force_l2 = 1.0", "force_l2 = -1.0"),
+        "objective.force_l2",
+        "non-negative",
+    ),
+    (
+        "unknown objective",
+        lambda s: s.replace("force_l2 = 1.0", "jerk = 1.0"),
+        "objective.jerk",
+        "unknown key",
+    ),
+    (
+        "time with fixed duration",
+        lambda s: s.replace("force_l2 = 1.0", "time = 1.0"),
+        "objective.time",
+        "free",
+    ),
+    (
+        "force limit below statics",
+        lambda s: s.replace("reach_margin = 0.05", "f_max = 10.0"),
+        "limits.f_max",
+        "static force",
+    ),
+    (
+        "zero speed limit",
+        lambda s: s.replace("reach_margin = 0.05", "q_d_max = 0"),
+        "limits.q_d_max",
+        "must be positive",
+    ),
+    (
+        "box reversed",
+        lambda s: s.replace(
+            "reach_margin = 0.05", "eta_lower = [0.1, 0, 0]\neta_upper = [0.0, 1, 1]"
+        ),
+        "limits.eta_upper",
+        "must exceed",
+    ),
+    (
+        "bad scheme",
+        lambda s: s.replace("intervals = 10", 'intervals = 10\nscheme = "euler"'),
+        "transcription.scheme",
+        "radau",
+    ),
+    (
+        "too few intervals",
+        lambda s: s.replace("intervals = 10", "intervals = 1"),
+        "transcription.intervals",
+        "between",
+    ),
+    (
+        "float intervals",
+        lambda s: s.replace("intervals = 10", "intervals = 10.5"),
+        "transcription.intervals",
+        "integer",
+    ),
+    (
+        "ipopt option a list",
+        lambda s: s + "\n[ipopt]\ntol = [1]\n",
+        "ipopt.tol",
+        "number or a string",
+    ),
     ("not TOML", lambda s: s + "\n[[[", "<file>", "not valid TOML"),
-    ("path with both", lambda s: s + '\n[path]\nwaypoints = [[0.02,0,0],[0.03,0,0]]\ntrajectory = "x.csv"\n',
-     "path", "exactly one"),
+    (
+        "path with both",
+        lambda s: s + '\n[path]\nwaypoints = [[0.02,0,0],[0.03,0,0]]\ntrajectory = "x.csv"\n',
+        "path",
+        "exactly one",
+    ),
 ]
 
 
@@ -121,17 +209,34 @@ def test_missing_problem_file_exits_2(tmp_path, capsys):
 _lines = VALID.strip().splitlines()
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(
     drop=st.lists(st.integers(0, len(_lines) - 1), max_size=3),
     junk=st.lists(
         st.tuples(
             st.integers(0, len(_lines)),
             st.sampled_from(
-                ["x = 1", "[horizon]", "duration = nan", "eta = []", "eta = [1e9, 0, 0]",
-                 'scheme = 3', "intervals = -3", "force_peak = true", "f_max = [1, 2]",
-                 "robot = 7", '"', "[limits]\nq_d_max = inf", "degree = 50", "[path]",
-                 "waypoints = 3", "reach_margin = -1", "[start]\neta_d = [1, 2]"]
+                [
+                    "x = 1",
+                    "[horizon]",
+                    "duration = nan",
+                    "eta = []",
+                    "eta = [1e9, 0, 0]",
+                    "scheme = 3",
+                    "intervals = -3",
+                    "force_peak = true",
+                    "f_max = [1, 2]",
+                    "robot = 7",
+                    '"',
+                    "[limits]\nq_d_max = inf",
+                    "degree = 50",
+                    "[path]",
+                    "waypoints = 3",
+                    "reach_margin = -1",
+                    "[start]\neta_d = [1, 2]",
+                ]
             ),
         ),
         max_size=3,

@@ -9,6 +9,9 @@ from .errors import (
     UnreachablePoseError,
     VerificationError,
 )
+from .ocp import Problem
+from .planner import Result, Verification, solve
+from .problem_file import load_problem
 from .robot import BODY_NAMES, POINT_NAMES, KinematicMaps, Pose, Robot
 
 __all__ = [
@@ -19,9 +22,14 @@ __all__ = [
     "PmplanError",
     "Pose",
     "PoseError",
+    "Problem",
+    "Result",
     "Robot",
     "SingularPoseError",
     "SolveError",
     "UnreachablePoseError",
+    "Verification",
     "VerificationError",
+    "load_problem",
+    "solve",
 ]

@@ -111,7 +111,9 @@ class Problem:
     objective: weights of OBJECTIVE_TERMS (non-zero ones are summed, each divided
     by its value on the initial guess so that weights are comparable);
     force_weights (3,): the diagonal of W in force_l2; path: an optional geometric
-    path (pmplan.path.GeometricPath) that eta must follow, eta = path(s).
+    path (pmplan.path.GeometricPath) that eta must follow, eta = path(s);
+    compatibility: how the deformation objectives settle the over-constraint
+    ("energy", regular everywhere, or "paper", eqs. 42-43; see pmplan.reactions).
     """
 
     robot: Robot
@@ -125,5 +127,6 @@ class Problem:
     verify: VerifyOptions = field(default_factory=VerifyOptions)
     path: Any = None
     gridpoints: int = 200
+    compatibility: str = "energy"
     name: str = "problem"
     source: str = "<memory>"

@@ -214,7 +214,7 @@ def solve(
     if extra is None and any(k.startswith("deformation") for k in problem.objective):
         from .reactions import deformation_point_function
 
-        extra = deformation_point_function(problem.robot)
+        extra = deformation_point_function(problem.robot, problem.compatibility)
     nlp = build(problem, extra=extra)
     raw = nlp.solve(verbose=verbose)
     traj, ver = verify(nlp, raw)

@@ -32,9 +32,18 @@ _SECTIONS = {
     "horizon": {"duration", "lower", "upper", "guess"},
     "start": {"eta", "eta_d", "eta_dd"},
     "end": {"eta", "eta_d", "eta_dd"},
-    "objective": set(OBJECTIVE_TERMS) | {"force_weights"},
-    "limits": {"eta_lower", "eta_upper", "q_lower", "q_upper", "q_d_max", "f_max",
-               "eta_d_max", "reach_margin", "singular_margin"},  # fmt: skip
+    "objective": set(OBJECTIVE_TERMS) | {"force_weights", "compatibility"},
+    "limits": {
+        "eta_lower",
+        "eta_upper",
+        "q_lower",
+        "q_upper",
+        "q_d_max",
+        "f_max",
+        "eta_d_max",
+        "reach_margin",
+        "singular_margin",
+    },  # fmt: skip
     "transcription": {"intervals", "degree", "scheme", "check_midpoints"},
     "verify": {"refine", "limit_tol", "force_tol"},
     "path": {"waypoints", "trajectory", "gridpoints"},
@@ -73,7 +82,9 @@ class _Reader:
             x = self.number(key, value, positive=positive)
             return np.full(3, x)
         if not isinstance(value, list) or len(value) != 3:
-            self.fail(key, value, "expected a list of 3 numbers" + (" or a number" if scalar_ok else ""))
+            self.fail(
+                key, value, "expected a list of 3 numbers" + (" or a number" if scalar_ok else "")
+            )
         return np.array([self.number(key, v, positive=positive) for v in value])
 
     def table(self, data: dict, name: str) -> dict:
@@ -119,6 +130,9 @@ def load_problem(path: str | Path) -> Problem:
     horizon = _horizon(rd, rd.table(data, "horizon"))
     limits = _limits(rd, rd.table(data, "limits"), robot)
     objective, weights = _objective(rd, rd.table(data, "objective"), horizon)
+    compat = rd.table(data, "objective").get("compatibility", "energy")
+    if compat not in ("energy", "paper"):
+        rd.fail("objective.compatibility", compat, 'expected "energy" or "paper"')
     transcription = _transcription(rd, rd.table(data, "transcription"), data.get("ipopt", {}))
     verify = _verify(rd, rd.table(data, "verify"))
     path_obj, gridpoints = _path(rd, rd.table(data, "path"), path)
@@ -126,7 +140,7 @@ def load_problem(path: str | Path) -> Problem:
     start = _boundary(rd, rd.table(data, "start"), "start", robot, limits, path_obj, 0.0)
     end = _boundary(rd, rd.table(data, "end"), "end", robot, limits, path_obj, 1.0)
     if path_obj is not None and "time" in objective and not horizon.free:
-        rd.fail("horizon.duration", horizon.duration, "a time objective needs duration = \"free\"")
+        rd.fail("horizon.duration", horizon.duration, 'a time objective needs duration = "free"')
     if limits.f_max is not None:
         for which, b in (("start", start), ("end", end)):
             if not np.any(b.eta_d) and not np.any(b.eta_dd):
@@ -138,7 +152,21 @@ def load_problem(path: str | Path) -> Problem:
                         f"below the static force {np.round(fs, 2).tolist()} N that holds the "
                         f"{which} pose at rest: no trajectory exists",
                     )
+    if compat == "paper" and any(k.startswith("deformation") for k in objective):
+        from .reactions import deformation_point_function
+
+        fn = deformation_point_function(robot, "paper")
+        dets = [float(fn(b.eta, b.eta_d, b.eta_dd)[1]) for b in (start, end)]
+        if dets[0] * dets[1] <= 0:
+            rd.fail(
+                "objective.compatibility",
+                compat,
+                "the paper's compatibility conditions are singular between the start and "
+                f"end poses (their determinant goes from {dets[0]:.3g} to {dets[1]:.3g}): "
+                'no trajectory avoids the pole; use "energy"',
+            )
     return Problem(
+        compatibility=compat,
         robot=robot,
         start=start,
         end=end,
@@ -284,7 +312,9 @@ def _boundary(rd, t: dict, which: str, robot: Robot, limits: Limits, path_obj, s
         if path_obj is not None:
             on = np.asarray(path_obj.eta(np.array([s]))[0], float)
             if not np.allclose(eta, on, atol=1e-9):
-                rd.fail(f"{which}.eta", eta.tolist(), f"differs from the path's {which} {on.tolist()}")
+                rd.fail(
+                    f"{which}.eta", eta.tolist(), f"differs from the path's {which} {on.tolist()}"
+                )
     eta_d = rd.vec3(f"{which}.eta_d", t["eta_d"]) if "eta_d" in t else np.zeros(3)
     eta_dd = rd.vec3(f"{which}.eta_dd", t["eta_dd"]) if "eta_dd" in t else np.zeros(3)
     if path_obj is not None and (np.any(eta_d) or np.any(eta_dd)):

@@ -209,7 +209,11 @@ class Robot:
                 ["com", "frames", "points"],
             ),
             "maps": ca.Function(
-                "maps", [eta, eta_d], lean(*maps_out), ED, maps_names + [n + "_d" for n in maps_names]
+                "maps",
+                [eta, eta_d],
+                lean(*maps_out),
+                ED,
+                maps_names + [n + "_d" for n in maps_names],
             ),
             "twists": ca.Function("twists", [eta, eta_d, eta_dd], lean(t, t_d), EDA, ["t", "t_d"]),
             "inverse_dynamics": ca.Function(
@@ -218,7 +222,11 @@ class Robot:
             "mass_matrix": ca.Function("mass_matrix", [eta], lean(M_eta), E, ["M_eta"]),
             "bias": ca.Function("bias", [eta, eta_d], lean(h), ED, ["h"]),
             "forward_dynamics": ca.Function(
-                "forward_dynamics", [eta, eta_d, f], lean(eta_dd_fd), ["eta", "eta_d", "f"], ["eta_dd"]
+                "forward_dynamics",
+                [eta, eta_d, f],
+                lean(eta_dd_fd),
+                ["eta", "eta_d", "f"],
+                ["eta_dd"],
             ),
             "energy": ca.Function(
                 "energy", [eta, eta_d], lean(kinetic, potential), ED, ["kinetic", "potential"]

@@ -28,6 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .compiled import compiled
 from .ocp import Problem
 from .trajectory import quintic
 
@@ -94,9 +95,7 @@ def point_function(robot, extra: ca.Function | None = None) -> ca.Function:
         outs += extra(e, ed, edd) if extra.n_out() > 1 else [extra(e, ed, edd)]
         names += [extra.name_out(i) for i in range(extra.n_out())]
     # The calls are inlined (SX); cse merges what they share (the inverse kinematics).
-    return ca.Function(
-        "model_point", [e, ed, edd], ca.cse(outs), ["eta", "eta_d", "eta_dd"], names
-    )
+    return ca.Function("model_point", [e, ed, edd], ca.cse(outs), ["eta", "eta_d", "eta_dd"], names)
 
 
 @dataclass
@@ -138,6 +137,7 @@ class CollocationNLP:
     ipopt_options: dict[str, Any]
     point_index: np.ndarray  # (N, d+1): column of each (interval, tau) among the points
     end_index: int  # column of the final state among the points
+    derivatives: dict[str, ca.Function]  # nlpsol's jac_g and hess_lag
 
     @property
     def n_variables(self) -> int:
@@ -157,8 +157,15 @@ class CollocationNLP:
             "ipopt.sb": "yes",
             "ipopt.tol": 1e-6,
             "ipopt.max_iter": 1000,
+            # The initial guess is feasible for the bounds and close to the optimum:
+            # start close to it, with a small barrier (measured: 2-5x fewer iterations).
+            "ipopt.bound_push": 1e-8,
+            "ipopt.bound_frac": 1e-8,
+            "ipopt.mu_init": 1e-3,
+            "calc_lam_p": False,
         }
         opts.update({f"ipopt.{k}": v for k, v in self.ipopt_options.items()})
+        opts.update(self.derivatives)
         solver = ca.nlpsol("pmplan_ocp", "ipopt", self.nlp, opts)
         t0 = time.perf_counter()
         sol = solver(x0=self.x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
@@ -195,7 +202,9 @@ def _chain_to_eta(problem: Problem, n: int) -> ca.Function:
     """(x (3n,)) -> (eta, eta_d, eta_dd): identity without a path, the path map with one."""
     x = ca.SX.sym("x", 3 * n)
     if problem.path is None:
-        return ca.Function("to_eta", [x], [x[0:3], x[3:6], x[6:9]], ["x"], ["eta", "eta_d", "eta_dd"])
+        return ca.Function(
+            "to_eta", [x], [x[0:3], x[3:6], x[6:9]], ["x"], ["eta", "eta_d", "eta_dd"]
+        )
     s, s_d, s_dd = x[0], x[1], x[2]
     eta = problem.path.eta_sx(s)
     eta_s = ca.jacobian(eta, s)
@@ -216,6 +225,94 @@ def _guess(problem: Problem, T: float, times: np.ndarray, n: int) -> np.ndarray:
         return np.vstack([tr.eta.T, tr.eta_d.T, tr.eta_dd.T])
     tr = quintic(times, [0.0], [1.0], T)
     return np.vstack([tr.eta.T, tr.eta_d.T, tr.eta_dd.T])
+
+
+@dataclass
+class ChainPointFunctions:
+    """The model at one point as a function of the chain state x (3n,):
+    P: x -> y (m,), the point function's outputs stacked (rows by ``slices``);
+    JP: x -> dy/dx (m, 3n); HP: (x, mu (m,)) -> d^2(mu . y)/dx^2 (3n, 3n)."""
+
+    P: ca.Function
+    JP: ca.Function
+    HP: ca.Function
+    m: int
+    slices: dict[str, slice]
+
+
+_CHAIN_CACHE: dict[tuple, ChainPointFunctions] = {}
+
+
+def chain_point_functions(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFunctions:
+    """P, JP, HP of ``pf o to_eta``, compiled (pmplan.compiled), cached per pair."""
+    key = (pf.serialize(), to_eta.serialize())
+    if key in _CHAIN_CACHE:
+        return _CHAIN_CACHE[key]
+    x = ca.SX.sym("x", nx)
+    outs = pf(*to_eta(x))
+    outs = outs if isinstance(outs, list | tuple) else [outs]
+    slices, k = {}, 0
+    for i, o in enumerate(outs):
+        slices[pf.name_out(i)] = slice(k, k + o.numel())
+        k += o.numel()
+    y = ca.vertcat(*outs)
+    mu = ca.SX.sym("mu", k)
+    P = ca.Function("pm_point", [x], [ca.cse(y)])
+    JP = ca.Function("pm_point_jac", [x], [ca.cse(ca.densify(ca.jacobian(y, x)))])
+    HP = ca.Function(
+        "pm_point_hess", [x, mu], [ca.cse(ca.densify(ca.hessian(ca.dot(mu, y), x)[0]))]
+    )
+    P, JP, HP = compiled([P, JP, HP], tag="pm_point")
+    out = ChainPointFunctions(P, JP, HP, k, slices)
+    _CHAIN_CACHE[key] = out
+    return out
+
+
+def _output_scales(pf: ca.Function, problem: Problem, T_ref: float) -> np.ndarray:
+    """Scale of each stacked output of the point function (SI units of each row)."""
+    l3 = problem.robot.params.geometry.l3
+    per = {"f": _force_ref(problem), "q": l3, "q_d": l3 / T_ref}
+    rows = []
+    for i in range(pf.n_out()):
+        rows += [per.get(pf.name_out(i), 1.0)] * pf.size1_out(i)
+    return np.asarray(rows, float)
+
+
+def _lifted_derivatives(nlp, g_other, chain, Xp, n_pts, y_scale) -> dict[str, ca.Function]:
+    """jac_g and hess_lag for nlpsol: CasADi's derivatives of everything but the
+    lifted equalities (g_other: the constraints before them), whose derivatives
+    come from the compiled JP and HP."""
+    w, g = nlp["x"], nlp["g"]
+    n_other = g_other.numel()
+    nx = Xp.shape[0]
+    p = ca.MX.sym("p", 0)
+    A = ca.Function("A", [w], [ca.jacobian(ca.vec(Xp), w)])(ca.DM.zeros(w.shape))  # const
+    A = ca.sparsify(ca.DM(A))
+    inv_ys = ca.DM(np.tile(1.0 / y_scale, n_pts))
+    Xw = ca.reshape(ca.mtimes(A, w), nx, n_pts)
+    # d(vec Y_s)/dw: the last m n_pts variables
+    nw = w.numel()
+    m = chain.m
+    S_Y = ca.DM(ca.Sparsity.triplet(m * n_pts, nw, list(range(m * n_pts)),
+                                    list(range(nw - m * n_pts, nw))), 1.0)  # fmt: skip
+    JPm = chain.JP.map(n_pts)(Xw)  # (m, nx n_pts)
+    BJ = ca.diagcat(*ca.horzsplit(JPm, nx))
+    J_lift = S_Y - ca.mtimes(ca.diag(inv_ys), ca.mtimes(BJ, A))
+    J_other = ca.jacobian(g_other, w)
+    jac_g = ca.Function("nlp_jac_g", [w, p], [g, ca.vertcat(J_other, J_lift)],
+                        ["x", "p"], ["g", "jac_g_x"])  # fmt: skip
+
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", g.numel())
+    L = lam_f * nlp["f"] + ca.dot(lam_g[:n_other], g_other)
+    H_other = ca.hessian(L, w)[0]
+    mu = -ca.reshape(lam_g[n_other:], m, n_pts) * ca.repmat(ca.DM(1.0 / y_scale), 1, n_pts)
+    HPm = chain.HP.map(n_pts)(Xw, mu)  # (nx, nx n_pts)
+    BH = ca.diagcat(*ca.horzsplit(HPm, nx))
+    H = H_other + ca.mtimes(A.T, ca.mtimes(BH, A))
+    hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [ca.triu(H)],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])  # fmt: skip
+    return {"jac_g": jac_g, "hess_lag": hess}
 
 
 def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
@@ -284,8 +381,16 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
     n_pts = len(cols)
     Xp = ca.horzcat(*cols)
     E, Ed, Edd = to_eta.map(n_pts)(Xp)
-    out = pf.map(n_pts)(E, Ed, Edd)
-    pts = {pf.name_out(i): out[i] for i in range(pf.n_out())}
+
+    # ---- the model at the points, lifted: Y = P(x) at every point is a variable with
+    # the equality Y - P(Xp) = 0; everything else is simple in (X, Y), and the
+    # derivatives of P come from compiled per-point Jacobian and Hessian Functions.
+    chain = chain_point_functions(pf, to_eta, nx)
+    m = chain.m
+    y_scale = _output_scales(pf, problem, T_ref)
+    Ys = ca.MX.sym("Y", m, n_pts)
+    Y = ca.repmat(ca.DM(y_scale), 1, n_pts) * Ys
+    pts = {name: Y[sl, :] for name, sl in chain.slices.items()}
 
     g, lbg, ubg = [], [], []
 
@@ -404,7 +509,18 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
             lbx.append([0.0])
             ubx.append([np.inf])
             x0.append([1.0])
+    w_parts.append(ca.vec(Ys))
+    Xp_fn = ca.Function("Xp", [ca.vertcat(*w_parts[:-1])], [Xp])
+    Xp0 = np.asarray(Xp_fn(np.concatenate([np.ravel(v) for v in x0]))).reshape(nx, n_pts)
+    Y0 = np.asarray(chain.P.map(n_pts)(Xp0)) / y_scale[:, None]
+    lbx.append(np.full(m * n_pts, -np.inf))
+    ubx.append(np.full(m * n_pts, np.inf))
+    x0.append(Y0.ravel(order="F"))
     w = ca.vertcat(*w_parts)
+    g_other = ca.vertcat(*g)
+    g.append(ca.vec(Ys - chain.P.map(n_pts)(Xp) / ca.repmat(ca.DM(y_scale), 1, n_pts)))
+    lbg.append(np.zeros(m * n_pts))
+    ubg.append(np.zeros(m * n_pts))
 
     # ---- objective: each term divided by its value on the initial guess
     term_vec = ca.vertcat(*terms.values()) if terms else ca.MX.zeros(0)
@@ -420,7 +536,9 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
         term_refs[name] = ref
         J = J + obj[name] * terms[name] / ref
     if peak is not None:  # start the peak at the guess's peak force
-        x0v[-1 if dpeak is None else -2] = np.max(np.abs(_guess_forces(problem))) / _force_ref(problem)
+        x0v[-1 if dpeak is None else -2] = np.max(np.abs(_guess_forces(problem))) / _force_ref(
+            problem
+        )
 
     point_names = ["E", "Ed", "Edd"] + list(pts)
     unpack = ca.Function(
@@ -431,6 +549,7 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
         ["T", "X", "X_end", "U", *point_names, "terms"],
     )
     nlp = {"x": w, "f": J, "g": ca.vertcat(*g)}
+    derivatives = _lifted_derivatives(nlp, g_other, chain, Xp, n_pts, y_scale)
     build_time = time.perf_counter() - t_start
     nlp_obj = CollocationNLP(
         problem=problem,
@@ -449,6 +568,7 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
         ipopt_options=dict(opt.ipopt),
         point_index=idx,
         end_index=end_index,
+        derivatives=derivatives,
     )
     return nlp_obj
 

@@ -1,4 +1,4 @@
-"""``pmplan solve PROBLEM.toml [--out DIR]``: plan, verify, write trajectory.csv, summary.json, plots."""
+"""``pmplan solve PROBLEM.toml [--out DIR]``: plan, verify, write the results and plots."""
 
 from __future__ import annotations
 
@@ -46,10 +46,12 @@ def run(args) -> int:
     print(
         f"{problem.name}: {result.status} in {result.iterations} iterations "
         f"(build {result.build_time:.2f} s, solve {result.solve_time:.2f} s)\n"
-        f"  duration {result.duration:.4f} s, peak |f| = {pk[0]:.2f} / {pk[1]:.2f} / {pk[2]:.2f} N, "
+        f"  duration {result.duration:.4f} s, "
+        f"peak |f| = {pk[0]:.2f} / {pk[1]:.2f} / {pk[2]:.2f} N, "
         f"integral f^T f dt = {result.force_l2:.1f} N^2 s\n"
         f"  verified on {len(result.trajectory.t)} points: largest limit violation "
-        f"{v.max_limit_violation:.2e} ({v.worst_limit}), force difference {v.force_difference:.3g} N"
+        f"{v.max_limit_violation:.2e} ({v.worst_limit}), "
+        f"force difference {v.force_difference:.3g} N"
     )
     print(f"wrote {out}/trajectory.csv, summary.json, solution.png")
     return 0

@@ -14,12 +14,11 @@ The same boundary poses as the paper's trajectory (49) (z 20 -> 80 mm, theta and
 -10 -> +10 deg, rest to rest), planned by direct collocation (`pmplan.solve`) for three
 objectives: the integral of f^T f over 0.5 s, the peak force over 0.5 s, and the time
 under |f_i| <= 300 N. Each solution is re-evaluated by the model on a dense grid.
-Coarse grids (10 intervals) keep this notebook quick; the shipped problem files use finer ones.""",
+Each solve takes about a second (20 intervals of degree 3, the problem files' setting).""",
     ),
     (
         "code",
-        """import dataclasses
-import warnings
+        """import warnings
 
 import numpy as np
 import matplotlib.pyplot as plt
@@ -30,20 +29,14 @@ from pmplan.plotting import plot_force_overlay, plot_solution
 from pmplan.trajectory import paper_trajectory
 
 %matplotlib inline
-warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # the paper's inertias
-
-
-def coarse(name, intervals=10):
-    problem = pmplan.load_problem(f"../problems/{name}.toml")
-    tr = dataclasses.replace(problem.transcription, intervals=intervals)
-    return dataclasses.replace(problem, transcription=tr)""",
+warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # the paper's inertias""",
     ),
     ("md", "## Solve"),
     (
         "code",
         """results = {}
 for name in ("paper_min_force", "paper_min_peak_force", "paper_min_time"):
-    problem = coarse(name)
+    problem = pmplan.load_problem(f"../problems/{name}.toml")
     r = pmplan.solve(problem)
     results[name] = (problem, r)
     v = r.verification

@@ -10,7 +10,9 @@
   maximum acceleration from s = 0, backward at maximum deceleration from s = 1,
   meeting at the switch; valid here since one switch is optimal);
 - failures: an unreachable pose on the path, a force limit below the static load;
-- the ``pmplan retime`` command on the shipped problem file.
+- the ``pmplan retime`` command on the shipped problem file;
+- the planner: its min-time OCP constrained to the same path (s a state) agrees
+  within 1 %, and its min-time OCP with the path left free is no slower.
 """
 
 from __future__ import annotations
@@ -271,14 +273,14 @@ def test_retime_command_writes_the_solve_columns(tmp_path):
 
 #: The min-time OCP on the same path and toppra agree within this (the issue's 1 %).
 TOL_PLANNER = 1e-2
-#: Collocation intervals of the path-constrained OCP (measured 0.5 % above the optimum at 200).
+#: Collocation intervals of the path-constrained OCP (measured: 158.31 ms at 200 intervals,
+#: 0.33 % above toppra's 157.80 ms at 1000 gridpoints; 4 s).
 PLANNER_INTERVALS = 200
 #: Largest dense-grid limit violation accepted from the free-path OCP [-] (see the test).
 FREE_PATH_OVERSHOOT = 1e-2
 IPOPT_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
-@pytest.mark.slow
 def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
     """Min-time OCP with eta = path(s) (s a state) vs toppra; the OCP with the path free."""
     import dataclasses
@@ -287,7 +289,8 @@ def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
 
     solve = getattr(pmplan, "solve", None)
     if solve is None:
-        pytest.skip("pmplan.solve (the planner) is not available")
+        planner = pytest.importorskip("pmplan.planner", reason="the planner is not available")
+        solve = planner.solve
     load_problem = getattr(pmplan, "load_problem", None)
     if load_problem is None:
         from pmplan.commands.retime import _load_problem as load_problem
@@ -305,7 +308,7 @@ def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
         f"OCP on the path: {on_path.duration:.6f} s vs toppra {toppra_T:.6f} s ({100 * rel:.2f} %)"
     )
     # The free path: its own verification may flag a force overshoot between collocation
-    # points of a fraction of a percent (measured 0.50 % at 50 intervals); such an overshoot
+    # points of a fraction of a percent (measured 0.71 % at 50 intervals); such an overshoot
     # buys at most about half as much time, far less than the margin asserted here.
     free = solve(dataclasses.replace(base, path=None), raise_on_failure=False)
     assert free.status in IPOPT_OK, f"free-path OCP failed: {free.status}"

@@ -143,6 +143,43 @@ def test_min_deformation_lowers_the_deformation():
     assert mine < other, f"deformation integral {mine:.3e} not below min-force's {other:.3e}"
 
 
+def _energy(result) -> float:
+    """The integral of sum_i |f_i q_i_d| dt on the dense grid [J] (trapezoidal)."""
+    tr = result.trajectory
+    p = sum(np.abs(tr.extra[f"f{i}"] * tr.extra[f"q{i}_d"]) for i in (1, 2, 3))
+    return float(np.trapezoid(p, tr.t))
+
+
+def test_energy_and_weighted_sum_objectives():
+    problem, by_force = solved("paper_min_force")
+    by_energy = pmplan.solve(dataclasses.replace(problem, objective={"energy": 1.0}))
+    check_limits_and_boundaries(problem, by_energy)
+    e_f, e_e = _energy(by_force), _energy(by_energy)
+    print(f"energy: min-force solution {e_f:.3f} J, min-energy solution {e_e:.3f} J")
+    assert e_e < e_f, f"min-energy {e_e:.4f} J not below the min-force solution's {e_f:.4f} J"
+    both = pmplan.solve(dataclasses.replace(problem, objective={"force_l2": 1.0, "energy": 1.0}))
+    # a weighted sum lies between the two optima in each term
+    assert both.force_l2 >= by_force.force_l2 * (1 - 1e-3), "weighted sum beats min-force"
+    assert _energy(both) >= e_e * (1 - 1e-2), "weighted sum beats min-energy"
+
+
+def test_min_peak_deformation_lowers_the_peak():
+    from pmplan.reactions import deformation
+
+    problem, by_force = solved("paper_min_force")
+    peak_problem = dataclasses.replace(problem, objective={"deformation_peak": 1.0})
+    result = pmplan.solve(peak_problem)
+    check_limits_and_boundaries(problem, result)
+    l3 = problem.robot.params.geometry.l3
+
+    def peak(res):
+        tr = res.trajectory
+        d = deformation(problem.robot, tr.eta, tr.eta_d, tr.eta_dd, "energy")
+        return float(max(np.max(np.abs(d.deflection / l3)), np.max(np.abs(d.twist))))
+
+    assert peak(result) < peak(by_force), "min-peak deformation does not lower the peak"
+
+
 def test_objective_converges_with_refinement():
     """Halving the interval length roughly halves the change of the objective (first
     order: the optimum starts with a boundary layer in the jerk, resolved by the grid)."""

@@ -22,8 +22,10 @@ from .params import RobotParams
 BODY_NAMES = ("slider1", "link1", "slider2", "link2", "slider3", "link3", "platform")
 POINT_NAMES = ("A1", "A2", "A3", "B1", "B2", "B3")
 
-#: Floor of the root arguments inside sqrt [m^2]: keeps expressions finite (no NaN)
-#: just outside the reachable set; the Python API and the planner keep poses well inside.
+#: Floor of the root arguments inside sqrt [m^2]: keeps the expressions finite just
+#: outside the reachable set (far outside, e.g. cos(theta) -> 0, the raw Functions can
+#: still give NaN). The Python API checks poses first and raises; the planner keeps
+#: poses inside by its reach_margin and singular_margin constraints.
 ROOT_FLOOR = 1e-12
 
 

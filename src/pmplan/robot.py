@@ -115,6 +115,12 @@ def _as_points(a, name: str) -> tuple[np.ndarray, bool]:
     raise ValueError(f"{name}: expected shape (3,) or (n, 3), got {arr.shape}")
 
 
+def _single(a, name: str) -> None:
+    """Raise ValueError unless a is one (3,) vector (the method takes one state)."""
+    if not _as_points(a, name)[1]:
+        raise ValueError(f"{name}: this method takes one state (3,); use robot.fn for batches")
+
+
 class Robot:
     """The 2PUR-PSR model of one robot file, as CasADi Functions (see module doc)."""
 
@@ -325,17 +331,20 @@ class Robot:
 
     def mass_matrix(self, eta) -> np.ndarray:
         """M_eta (3, 3), the reduced mass matrix (kinetic energy = eta_d^T M_eta eta_d / 2)."""
+        _single(eta, "eta")
         self.check_poses(eta)
         return np.asarray(self.fn.mass_matrix(np.asarray(eta, float)))
 
     def energy(self, eta, eta_d) -> tuple[float, float]:
         """(kinetic, potential) energy [J] at one state."""
+        _single(eta, "eta"), _single(eta_d, "eta_d")
         self.check_poses(eta)
         k, v = self.fn.energy(np.asarray(eta, float), np.asarray(eta_d, float))
         return float(k), float(v)
 
     def kinematic_maps(self, eta, eta_d) -> KinematicMaps:
         """K_p, J_q, J_w1..3 and their time derivatives at one state."""
+        _single(eta, "eta"), _single(eta_d, "eta_d")
         self.check_poses(eta)
         out = [
             np.asarray(v) for v in self.fn.maps(np.asarray(eta, float), np.asarray(eta_d, float))

@@ -6,8 +6,9 @@ The only module that touches IPOPT. ``build(problem)`` returns a
 
 Transcription: the state is an integrator chain of width n: x = (p, p_d, p_dd)
 with the jerk p_ddd as the control, piecewise constant on N intervals of length
-h = T / N. Without a path, p = eta (n = 3); with a path, p = s (n = 1) and
-eta = path(s), eta_d = path'(s) s_d, eta_dd = path'(s) s_dd + path''(s) s_d^2.
+h = T / N (a free T: N equal lengths tied by equalities). Without a path, p = eta
+(n = 3); with a path, p = s (n = 1) and eta = path(s), eta_d = path'(s) s_d,
+eta_dd = path'(s) s_dd + path''(s) s_d^2.
 On each interval the state is the Lagrange polynomial through its values at
 tau_0 = 0 and the d collocation points (Radau or Legendre), and
 
@@ -346,14 +347,16 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
     u_scale = p_ref / T_ref**3
 
     # ---- variables (scaled)
-    Ts = ca.MX.sym("T_s") if problem.horizon.free else None
+    # A free duration is N equal interval lengths tied by equalities: each collocation
+    # block then depends on its own length only, which keeps the KKT system sparse.
+    Hs = ca.MX.sym("H_s", N) if problem.horizon.free else None
     Xs = [ca.MX.sym(f"X{k}", nx, d + 1) for k in range(N)]
     Xe = ca.MX.sym("X_end", nx)
     Us = ca.MX.sym("U", n, N)
     peak = ca.MX.sym("peak") if problem.objective.get("force_peak", 0) else None
     dpeak = ca.MX.sym("dpeak") if problem.objective.get("deformation_peak", 0) else None
-    T = Ts * T_ref if Ts is not None else ca.MX(T_ref)
-    hk = ca.repmat(T / N, N, 1)  # interval lengths [s]
+    hk = Hs * (T_ref / N) if Hs is not None else ca.MX(np.full(N, T_ref / N))  # [s]
+    T = ca.sum1(hk)
     X = [ca.diag(ca.DM(x_scale)) @ Xk for Xk in Xs]
     X_end = ca.DM(x_scale) * Xe
     U = ca.diag(ca.DM(u_scale)) @ Us
@@ -478,11 +481,12 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
     else:
         lo_x = np.array([0.0, 0.0, -np.inf])
         hi_x = np.array([1.0, np.inf, np.inf])
-    if Ts is not None:
-        w_parts.append(Ts)
-        lbx.append([problem.horizon.lower / T_ref])
-        ubx.append([problem.horizon.upper / T_ref])
-        x0.append([1.0])
+    if Hs is not None:
+        w_parts.append(Hs)
+        lbx.append(np.full(N, problem.horizon.lower / T_ref))
+        ubx.append(np.full(N, problem.horizon.upper / T_ref))
+        x0.append(np.ones(N))
+        add(Hs[1:] - Hs[:-1], 0.0, 0.0)
     x_start = problem.start.x if problem.path is None else np.array([0.0, 0.0, 0.0])
     x_final = problem.end.x if problem.path is None else np.array([1.0, 0.0, 0.0])
     for k in range(N):

@@ -15,9 +15,13 @@ tau_0 = 0 and the d collocation points (Radau or Legendre), and
     sum_j C[j, r] X_j = h F(X_r, u)        r = 1..d     (collocation)
     X_next,0 = sum_j D_j X_j                            (continuity)
 
-The model's point function (forces, q, q_d, margins, from ``robot.fn``) is
-called, mapped, at every distinct point; integrals use the quadrature weights
-of the collocation points. Variables, constraints and objective are scaled.
+The model's point function P (forces, q, q_d, margins, from ``robot.fn``) is
+lifted: its outputs at every distinct point are variables Y, with Y = P(x) as
+equalities, so objective and limits are simple in (X, Y). IPOPT gets jac_g and
+hess_lag assembled from CasADi's derivatives of those simple parts and from the
+per-point Jacobian and Hessian of P, compiled once (``pmplan.compiled``).
+Integrals use the quadrature weights of the collocation points. Variables,
+constraints and objective are scaled.
 """
 
 from __future__ import annotations

@@ -2,8 +2,7 @@
 
 from pathlib import Path
 
-import nbformat
-from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+from _build import write_notebook
 
 CELLS = [
     (
@@ -27,7 +26,7 @@ from pmplan.plotting import plot_forces, plot_mechanism, plot_parasitic
 from pmplan.reference import lagrange_inverse_dynamics
 from pmplan.trajectory import paper_trajectory
 
-# after importing pmplan.plotting (which selects Agg for scripts): show figures inline
+# show figures inline (the tests run with MPLBACKEND=Agg)
 %matplotlib inline
 
 with warnings.catch_warnings():
@@ -89,20 +88,5 @@ print(f"max |NOC - Lagrange| = {np.abs(f - f_lag).max():.2e} N")""",
 ]
 
 
-def build() -> nbformat.NotebookNode:
-    nb = new_notebook()
-    nb.cells = [
-        new_markdown_cell(src) if kind == "md" else new_code_cell(src) for kind, src in CELLS
-    ]
-    nb.metadata["kernelspec"] = {
-        "name": "python3",
-        "display_name": "Python 3",
-        "language": "python",
-    }
-    return nb
-
-
 if __name__ == "__main__":
-    out = Path(__file__).with_name("01_model.ipynb")
-    nbformat.write(build(), out)
-    print(f"wrote {out}")
+    write_notebook(CELLS, Path(__file__).with_name("01_model.ipynb"))

@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import PoseError, SolveError, VerificationError
 from .ocp import Problem
-from .trajectory import Trajectory
+from .trajectory import Trajectory, motion_columns
 from .transcription import CollocationNLP, RawSolution, build, lagrange_matrix
 
 
@@ -190,14 +190,7 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
         and fdiff / peak <= problem.verify.force_tol
         and b_err <= 1e-6
     )
-    extra = {"x": P[:, 0], "y": P[:, 1]}
-    for i in range(3):
-        extra[f"q{i + 1}"] = q[:, i]
-    for i in range(3):
-        extra[f"q{i + 1}_d"] = q_d[:, i]
-    for i in range(3):
-        extra[f"f{i + 1}"] = f[:, i]
-    traj = Trajectory(t, eta, eta_d, eta_dd, extra)
+    traj = Trajectory(t, eta, eta_d, eta_dd, motion_columns(P, q, q_d, f))
     ver = Verification(max_v, worst, fdiff, fdiff / peak, b_err, passed, violations)
     return traj, ver
 

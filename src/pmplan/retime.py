@@ -42,7 +42,7 @@ from toppra.interpolator import AbstractGeometricPath
 from .errors import SolveError, VerificationError
 from .path import GeometricPath
 from .robot import Robot
-from .trajectory import Trajectory
+from .trajectory import Trajectory, motion_columns
 
 __all__ = [
     "ACTIVE_RTOL",
@@ -501,13 +501,7 @@ def retime(
     names = limits.names()
     top = np.argmax(usage, axis=1)
     active = np.where(usage[np.arange(t.size), top] >= 1.0 - ACTIVE_RTOL, np.array(names)[top], "")
-    extra = {"s": s, "s_d": s_d, "s_dd": s_dd, "x": P[:, 0], "y": P[:, 1]}
-    for i in range(3):
-        extra[f"q{i + 1}"] = q[:, i]
-    for i in range(3):
-        extra[f"q{i + 1}_d"] = q_d[:, i]
-    for i in range(3):
-        extra[f"f{i + 1}"] = f[:, i]
+    extra = {"s": s, "s_d": s_d, "s_dd": s_dd, **motion_columns(P, q, q_d, f)}
     result = RetimeResult(
         duration=duration,
         trajectory=Trajectory(t=t, eta=eta, eta_d=eta_d, eta_dd=eta_dd, extra=extra),

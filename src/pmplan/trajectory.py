@@ -56,6 +56,16 @@ class Trajectory:
         return cols
 
 
+def motion_columns(P, q, q_d, f) -> dict[str, np.ndarray]:
+    """The columns after the state in trajectory.csv: x, y [m] (from P_m (n, 3)),
+    q1..q3 [m], q1_d..q3_d [m/s], f1..f3 [N] (each (n, 3) in)."""
+    cols = {"x": np.asarray(P)[:, 0], "y": np.asarray(P)[:, 1]}
+    for prefix, values in (("q{}", q), ("q{}_d", q_d), ("f{}", f)):
+        for i in range(3):
+            cols[prefix.format(i + 1)] = np.asarray(values)[:, i]
+    return cols
+
+
 def quintic_profile(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """b(s) = 6 s^5 - 15 s^4 + 10 s^3 and its first two derivatives in s."""
     b = s**3 * (10 - 15 * s + 6 * s**2)

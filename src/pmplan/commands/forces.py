@@ -8,7 +8,13 @@ import numpy as np
 
 from ..output import atomic_output_dir, write_json
 from ..robot import Robot
-from ..trajectory import STATE_COLUMNS, paper_trajectory, read_trajectory, write_csv
+from ..trajectory import (
+    STATE_COLUMNS,
+    motion_columns,
+    paper_trajectory,
+    read_trajectory,
+    write_csv,
+)
 from . import add_robot_argument, robot_path
 
 
@@ -29,15 +35,8 @@ def forces_table(robot: Robot, traj) -> dict[str, np.ndarray]:
     q = np.asarray(out[0]).T
     P = np.asarray(out[1]).T
     q_d = robot.actuator_velocities(traj.eta, traj.eta_d)
-    cols = {k: traj.columns()[k] for k in STATE_COLUMNS}
-    cols["x"], cols["y"] = P[:, 0], P[:, 1]
-    for i in range(3):
-        cols[f"q{i + 1}"] = q[:, i]
-    for i in range(3):
-        cols[f"q{i + 1}_d"] = q_d[:, i]
-    for i in range(3):
-        cols[f"f{i + 1}"] = f[:, i]
-    return cols
+    state = traj.columns()
+    return {**{k: state[k] for k in STATE_COLUMNS}, **motion_columns(P, q, q_d, f)}
 
 
 def run(args) -> int:

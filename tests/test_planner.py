@@ -135,7 +135,7 @@ def test_min_deformation_lowers_the_deformation():
     l3 = problem.robot.params.geometry.l3
 
     def integral(traj):
-        d = deformation(problem.robot, traj.eta, traj.eta_d, traj.eta_dd)
+        d = deformation(problem.robot, traj.eta, traj.eta_d, traj.eta_dd, problem.compatibility)
         delta2 = np.sum((d.deflection / l3) ** 2, axis=1) + np.sum(d.twist**2, axis=1)
         return float(np.trapezoid(delta2, traj.t))
 
@@ -237,7 +237,8 @@ def test_cli_solve_writes_the_documented_outputs(tmp_path, capsys):
     expected = (
         "t z theta phi z_d theta_d phi_d z_dd theta_dd phi_dd x y q1 q2 q3 q1_d q2_d q3_d f1 f2 f3"
     ).split()
-    assert header == expected, f"trajectory.csv columns {header}"
+    deformation = ["deflection1", "deflection2", "twist1", "twist2"]
+    assert header == expected + deformation, f"trajectory.csv columns {header}"
     summary = json.loads((out / "summary.json").read_text())
     for key in ("status", "objective", "peak_abs_force_N", "force_l2_N2s", "duration_s",
                 "iterations", "build_time_s", "solve_time_s", "verification"):  # fmt: skip

@@ -45,7 +45,8 @@ class Verification:
 @dataclass
 class Result:
     """A solved (or failed) problem. Units SI; trajectory on the dense grid with the
-    columns of ``pmplan solve`` (trajectory.extra holds x, y, q*, q*_d, f*)."""
+    columns of ``pmplan solve`` (trajectory.extra holds x, y, q*, q*_d, f*, and the
+    deformation deflection1, deflection2 [m], twist1, twist2 [rad])."""
 
     name: str
     success: bool
@@ -60,6 +61,7 @@ class Result:
     verification: Verification
     n_variables: int
     n_constraints: int
+    compatibility: str = "energy"
     raw: RawSolution | None = None
 
     @property
@@ -89,6 +91,13 @@ class Result:
             "duration_s": self.duration,
             "peak_abs_force_N": self.peak_forces,
             "force_l2_N2s": self.force_l2,
+            "deformation_compatibility": self.compatibility,
+            "peak_abs_deflection_m": np.abs(
+                np.column_stack([self.trajectory.extra[f"deflection{i}"] for i in (1, 2)])
+            ).max(axis=0),
+            "peak_abs_twist_rad": np.abs(
+                np.column_stack([self.trajectory.extra[f"twist{i}"] for i in (1, 2)])
+            ).max(axis=0),
             "iterations": self.iterations,
             "build_time_s": self.build_time,
             "solve_time_s": self.solve_time,
@@ -127,6 +136,20 @@ def dense_samples(nlp: CollocationNLP, raw: RawSolution, refine: int):
     x = np.hstack(xs)
     eta, eta_d, eta_dd = (np.asarray(v).T for v in nlp.to_eta.map(x.shape[1])(x))
     return t, eta, eta_d, eta_dd, np.hstack(fs).T
+
+
+def _deformation_columns(problem: Problem, eta, eta_d, eta_dd) -> dict[str, np.ndarray]:
+    """deflection1, deflection2 [m] (along u) and twist1, twist2 [rad] of links 1 and 2,
+    under the problem's compatibility conditions."""
+    from .reactions import deformation
+
+    d = deformation(problem.robot, eta, eta_d, eta_dd, problem.compatibility)
+    return {
+        "deflection1": d.deflection[:, 0],
+        "deflection2": d.deflection[:, 1],
+        "twist1": d.twist[:, 0],
+        "twist2": d.twist[:, 1],
+    }
 
 
 def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verification]:
@@ -190,7 +213,9 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
         and fdiff / peak <= problem.verify.force_tol
         and b_err <= 1e-6
     )
-    traj = Trajectory(t, eta, eta_d, eta_dd, motion_columns(P, q, q_d, f))
+    extra = motion_columns(P, q, q_d, f)
+    extra.update(_deformation_columns(problem, eta, eta_d, eta_dd))
+    traj = Trajectory(t, eta, eta_d, eta_dd, extra)
     ver = Verification(max_v, worst, fdiff, fdiff / peak, b_err, passed, violations)
     return traj, ver
 
@@ -225,6 +250,7 @@ def solve(
         verification=ver,
         n_variables=nlp.n_variables,
         n_constraints=nlp.n_constraints,
+        compatibility=problem.compatibility,
         raw=raw,
     )
     if raise_on_failure and not raw.success:

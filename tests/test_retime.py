@@ -287,13 +287,7 @@ def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
 
     import pmplan
 
-    solve = getattr(pmplan, "solve", None)
-    if solve is None:
-        planner = pytest.importorskip("pmplan.planner", reason="the planner is not available")
-        solve = planner.solve
-    load_problem = getattr(pmplan, "load_problem", None)
-    if load_problem is None:
-        from pmplan.commands.retime import _load_problem as load_problem
+    solve, load_problem = pmplan.solve, pmplan.load_problem
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
         base = load_problem(PROBLEM)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..output import atomic_output_dir, write_json
+from ..problem_file import load_problem
 from ..trajectory import write_csv
 
 #: Columns of trajectory.csv: those of ``pmplan solve``.
@@ -36,23 +37,15 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _load_problem(path):
-    try:
-        from ..problem import load_problem
-    except ImportError:  # the loader's module name while the planner is being written
-        from ..problem_file import load_problem
-    return load_problem(path)
-
-
 def run(args) -> int:
     from ..plotting import save_figure
     from ..plotting.retime import plot_retime
     from ..retime import retime
 
-    problem = _load_problem(args.problem)
-    if getattr(problem, "path", None) is None:
+    problem = load_problem(args.problem)
+    if problem.path is None:
         raise ConfigError(args.problem, "path", None, "pmplan retime needs a [path] section")
-    gridpoints = args.gridpoints or getattr(problem, "gridpoints", 200)
+    gridpoints = args.gridpoints or problem.gridpoints
     if gridpoints < 2:
         raise ConfigError(args.problem, "--gridpoints", gridpoints, "need at least 2")
     result = retime(problem.robot, problem.path, problem.limits, gridpoints, samples=args.samples)

@@ -247,3 +247,26 @@ def test_cli_solve_writes_the_documented_outputs(tmp_path, capsys):
     # existing results are not overwritten without --force
     assert cli_main(["solve", str(prob), "--out", str(out), "--quiet"]) == 2
     assert "exists" in capsys.readouterr().err
+
+
+def test_the_nlp_can_be_inspected_before_solving_and_starts_from_the_quintic():
+    from pmplan.transcription import build
+
+    problem = load_problem(PROBLEMS / "paper_min_force.toml")
+    nlp = build(problem)
+    N, d = problem.transcription.intervals, problem.transcription.degree
+    assert nlp.n_variables > 9 * N * (d + 1), "fewer variables than the collocation states"
+    assert nlp.n_constraints > 9 * N * d, "fewer constraints than the collocation equations"
+    assert nlp.lbx.shape == nlp.ubx.shape == nlp.x0.shape
+    assert np.all(nlp.lbx <= nlp.x0) and np.all(nlp.x0 <= nlp.ubx), "guess outside bounds"
+    parts = nlp.unpack(nlp.x0)
+    E = np.asarray(parts[4]).T  # eta at the points of the initial guess
+    T = float(parts[0])
+    times = []
+    for k in range(N):
+        times += [(k + tau) * T / N for tau in nlp.tau[:d]]  # Radau: tau_d is the next tau_0
+    times.append(T)
+    ref = quintic(np.array(times), problem.start.eta, problem.end.eta, T)
+    np.testing.assert_allclose(
+        E[: len(times)], ref.eta, atol=1e-12, err_msg="the initial guess is not the quintic"
+    )

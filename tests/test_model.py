@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from states import random_poses, random_states
 
 from pmplan import BODY_NAMES, POINT_NAMES, Robot, SingularPoseError, UnreachablePoseError
 from pmplan.params import PhysicalConsistencyWarning
@@ -51,34 +52,6 @@ def robot(request) -> Robot:
 @pytest.fixture(scope="module")
 def paper() -> Robot:
     return _load("paper")
-
-
-def random_poses(robot: Robot, n: int, seed: int) -> np.ndarray:
-    """(n, 3) poses uniform in the workspace box, away from its singular corner."""
-    rng = np.random.default_rng(seed)
-    ws = robot.params.workspace
-    out = []
-    while len(out) < n:
-        eta = rng.uniform(ws.lower, ws.upper)
-        try:
-            robot.check_poses(eta)
-        except SingularPoseError:
-            continue
-        # keep clear of det J_q = 0 (FD steps would straddle it)
-        J = np.asarray(robot.fn.maps(eta, np.zeros(3))[1])
-        if 1.0 / np.linalg.cond(J * np.array([1.0, 1.0 / 0.09, 1.0 / 0.09])) < 1e-3:
-            continue
-        out.append(eta)
-    return np.array(out)
-
-
-def random_states(robot: Robot, n: int, seed: int):
-    """(eta, eta_d, eta_dd), (n, 3) each: rates of the size of trajectory (49)."""
-    rng = np.random.default_rng(seed + 1000)
-    eta = random_poses(robot, n, seed)
-    scale_d = np.array([0.2, 1.3, 1.3])  # ~ peak rates of (49) [m/s, rad/s]
-    scale_dd = np.array([1.5, 10.0, 10.0])  # ~ peak accelerations of (49)
-    return eta, rng.normal(size=(n, 3)) * scale_d, rng.normal(size=(n, 3)) * scale_dd
 
 
 # ---------------------------------------------------------------- helpers (MODEL.md)

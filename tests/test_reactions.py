@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 from scipy.linalg import null_space
 from scipy.optimize import brentq
+from states import random_states as shared_random_states
 
-from pmplan import Robot, SingularPoseError
+from pmplan import Robot
 from pmplan.cli import main
 from pmplan.dynamics import body_inertias, body_terms
 from pmplan.kinematics import closed_form_pose
@@ -71,25 +72,12 @@ def robot(request) -> Robot:
 def random_states(robot: Robot, n: int, seed: int, det_min: float = DET_MIN):
     """(eta, eta_d, eta_dd), (n, 3) each, rates of the size of trajectory (49); poses
     clear of det J_q = 0 and of the paper conditions' singularity (|compat_det| > det_min)."""
-    rng = np.random.default_rng(seed)
-    ws = robot.params.workspace
     fns = reaction_functions(robot, "paper")
-    out = []
-    while len(out) < n:
-        eta = rng.uniform(ws.lower, ws.upper)
-        try:
-            robot.check_poses(eta)
-        except SingularPoseError:
-            continue
-        J = np.asarray(robot.fn.maps(eta, np.zeros(3))[1])
-        if 1.0 / np.linalg.cond(J * np.array([1.0, 1 / 0.09, 1 / 0.09])) < 1e-3:
-            continue
-        eta_d = rng.normal(size=3) * np.array([0.2, 1.3, 1.3])
-        eta_dd = rng.normal(size=3) * np.array([1.5, 10.0, 10.0])
-        if abs(float(fns.reactions(eta, eta_d, eta_dd)[4])) < det_min:
-            continue
-        out.append((eta, eta_d, eta_dd))
-    return tuple(np.array(a) for a in zip(*out, strict=True))
+    eta, eta_d, eta_dd = shared_random_states(robot, 4 * n, seed)
+    det = np.abs(np.asarray(fns.reactions(eta.T, eta_d.T, eta_dd.T)[4]).ravel())
+    keep = np.flatnonzero(det >= det_min)[:n]
+    assert keep.size == n, f"only {keep.size} of {4 * n} random states clear of the singularity"
+    return eta[keep], eta_d[keep], eta_dd[keep]
 
 
 def fd_body_motion(robot: Robot, eta, eta_d, eta_dd):

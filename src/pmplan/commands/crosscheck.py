@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..output import atomic_output_dir, write_json
 from ..robot import Robot
-from ..trajectory import paper_trajectory, read_trajectory, write_csv
-from . import add_robot_argument, robot_path
+from ..trajectory import write_csv
+from . import add_robot_argument, robot_path, trajectory_from_args
 
 #: Samples of (49) when no trajectory is given (the engine's grid is set by --step).
 PAPER_SAMPLES = 401
@@ -60,12 +58,7 @@ def run(args) -> int:
             "<command line>", "--spectral-radius", args.spectral_radius, "must be in [0, 1]"
         )
     robot = Robot.from_file(robot_path(args.robot))
-    if args.trajectory:
-        traj = read_trajectory(args.trajectory)
-        label = Path(args.trajectory).name
-    else:
-        traj = paper_trajectory(PAPER_SAMPLES)
-        label = "paper trajectory (49)"
+    traj, label = trajectory_from_args(args.trajectory, PAPER_SAMPLES)
     settings = cc.EngineSettings(
         step=args.step, method=args.method, spectral_radius=args.spectral_radius
     )

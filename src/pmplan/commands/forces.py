@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..output import atomic_output_dir, write_json
@@ -11,11 +9,9 @@ from ..robot import Robot
 from ..trajectory import (
     STATE_COLUMNS,
     motion_columns,
-    paper_trajectory,
-    read_trajectory,
     write_csv,
 )
-from . import add_robot_argument, robot_path
+from . import add_robot_argument, robot_path, trajectory_from_args
 
 
 def register(sub) -> None:
@@ -43,12 +39,7 @@ def run(args) -> int:
     from ..plotting import plot_forces, save_figure
 
     robot = Robot.from_file(robot_path(args.robot))
-    if args.trajectory:
-        traj = read_trajectory(args.trajectory)
-        label = Path(args.trajectory).name
-    else:
-        traj = paper_trajectory(args.samples)
-        label = "paper trajectory (49)"
+    traj, label = trajectory_from_args(args.trajectory, args.samples)
     cols = forces_table(robot, traj)
     f = np.column_stack([cols[f"f{i}"] for i in (1, 2, 3)])
     q = np.column_stack([cols[f"q{i}"] for i in (1, 2, 3)])

@@ -16,15 +16,14 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from ..output import atomic_output_dir, write_json
 from ..reactions import COMPATIBILITY, JOINT_NAMES, solve_reactions
 from ..robot import Robot
-from ..trajectory import STATE_COLUMNS, paper_trajectory, read_trajectory, write_csv
-from . import add_robot_argument, robot_path
+from ..trajectory import STATE_COLUMNS, write_csv
+from . import add_robot_argument, robot_path, trajectory_from_args
 
 _AXES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 
@@ -75,12 +74,7 @@ def run(args) -> int:
     from ..plotting import plot_deformation, plot_reactions, save_figure
 
     robot = Robot.from_file(robot_path(args.robot))
-    if args.trajectory:
-        traj = read_trajectory(args.trajectory)
-        label = Path(args.trajectory).name
-    else:
-        traj = paper_trajectory(args.samples)
-        label = "paper trajectory (49)"
+    traj, label = trajectory_from_args(args.trajectory, args.samples)
     chosen = args.compatibility
     other = next(c for c in COMPATIBILITY if c != chosen)
     res = solve_reactions(robot, traj.eta, traj.eta_d, traj.eta_dd, chosen)

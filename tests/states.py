@@ -1,0 +1,39 @@
+"""Seeded random poses and states shared by the tests (not a test module)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pmplan import Robot, SingularPoseError
+
+#: rates of the size of trajectory (49): peak eta_d [m/s, rad/s] and eta_dd [m/s^2, rad/s^2]
+SCALE_D = np.array([0.2, 1.3, 1.3])
+SCALE_DD = np.array([1.5, 10.0, 10.0])
+#: keep clear of det J_q = 0 (finite-difference steps would straddle it)
+RCOND_MIN = 1e-3
+
+
+def random_poses(robot: Robot, n: int, seed: int) -> np.ndarray:
+    """(n, 3) poses uniform in the workspace box, away from its singular corner."""
+    rng = np.random.default_rng(seed)
+    ws = robot.params.workspace
+    l3 = robot.params.geometry.l3
+    out = []
+    while len(out) < n:
+        eta = rng.uniform(ws.lower, ws.upper)
+        try:
+            robot.check_poses(eta)
+        except SingularPoseError:
+            continue
+        J = np.asarray(robot.fn.maps(eta, np.zeros(3))[1])
+        if 1.0 / np.linalg.cond(J * np.array([1.0, 1.0 / l3, 1.0 / l3])) < RCOND_MIN:
+            continue
+        out.append(eta)
+    return np.array(out)
+
+
+def random_states(robot: Robot, n: int, seed: int):
+    """(eta, eta_d, eta_dd), (n, 3) each: poses of random_poses, normal rates of (49)'s size."""
+    rng = np.random.default_rng(seed + 1000)
+    eta = random_poses(robot, n, seed)
+    return eta, rng.normal(size=(n, 3)) * SCALE_D, rng.normal(size=(n, 3)) * SCALE_DD

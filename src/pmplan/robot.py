@@ -264,11 +264,14 @@ class Robot:
             )
         near = np.any(root_args < 1e-10 * scale, axis=0)
         J_all = np.asarray(self.fn.maps(pts.T, np.zeros_like(pts.T))[1])  # (3, 3n)
-        for k in range(pts.shape[0]):
-            Js = J_all[:, 3 * k : 3 * k + 3] * np.array([1.0, 1.0 / g.l3, 1.0 / g.l3])
-            rcond = 1.0 / np.linalg.cond(Js) if np.all(np.isfinite(Js)) else 0.0
-            if near[k] or rcond < SINGULAR_RCOND:
-                raise SingularPoseError(pts[k], f"singular: dq/deta has rcond {rcond:.3g}")
+        Js = J_all.reshape(3, -1, 3).transpose(1, 0, 2) * np.array([1.0, 1.0 / g.l3, 1.0 / g.l3])
+        finite = np.all(np.isfinite(Js), axis=(1, 2))
+        rcond = np.zeros(len(Js))
+        rcond[finite] = 1.0 / np.linalg.cond(Js[finite])  # batched over the poses
+        bad = near | (rcond < SINGULAR_RCOND)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise SingularPoseError(pts[k], f"singular: dq/deta has rcond {rcond[k]:.3g}")
 
     def inverse_kinematics(self, eta) -> Pose:
         """The pose at eta = (z, theta, phi) [m, rad, rad]; raises PoseError if bad."""

@@ -58,8 +58,12 @@ def compiled(fns: list[ca.Function], tag: str = "pmplan") -> list[ca.Function]:
     if key in _LOADED:
         return _LOADED[key]
     lib = cache_dir() / f"{tag}_{key}.so"
-    if not lib.exists():
+    try:
         lib.parent.mkdir(parents=True, exist_ok=True)
+    except OSError:  # an unwritable home: a cache beside the other temporary files
+        lib = Path(tempfile.gettempdir()) / "pmplan-cache" / lib.name
+        lib.parent.mkdir(parents=True, exist_ok=True)
+    if not lib.exists():
         with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
             src = Path(tmp, f"{tag}.c")
             src.write_bytes(source)

@@ -26,6 +26,7 @@ constraints and objective are scaled.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -250,7 +251,7 @@ _CHAIN_CACHE: dict[tuple, ChainPointFunctions] = {}
 
 def chain_point_functions(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFunctions:
     """P, JP, HP of ``pf o to_eta``, compiled (pmplan.compiled), cached per pair."""
-    key = (pf.serialize(), to_eta.serialize())
+    key = (pf.serialize(), to_eta.serialize(), bool(os.environ.get("PMPLAN_NO_COMPILE")))
     if key in _CHAIN_CACHE:
         return _CHAIN_CACHE[key]
     x = ca.SX.sym("x", nx)

@@ -30,6 +30,7 @@ Inertias are principal, about the mass centre, in the body axes of MODEL.md.
 from __future__ import annotations
 
 import math
+import sys
 import tomllib
 import warnings
 from dataclasses import dataclass, field, replace
@@ -208,6 +209,14 @@ def _triangle_violations(name: str, inertia: tuple[float, float, float]) -> list
     return [f"{name}.inertia {list(inertia)}" for _ in bad[:1]]
 
 
+def _caller_stacklevel() -> int:
+    """The stacklevel of the first frame outside pmplan (a warning points at the user)."""
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("pmplan"):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
 def load_robot_params(path: str | Path, data: dict | None = None) -> RobotParams:
     """Read and validate a robot file. Raises ConfigError naming file, key and value.
 
@@ -255,7 +264,7 @@ def load_robot_params(path: str | Path, data: dict | None = None) -> RobotParams
             f"{path}: inertias that violate the triangle inequality (no real body has them): "
             f"{'; '.join(bad)}. Loaded as given.",
             PhysicalConsistencyWarning,
-            stacklevel=2,
+            stacklevel=_caller_stacklevel(),
         )
     ws = opt["workspace"]
     workspace = Workspace(**ws) if ws else Workspace()

@@ -180,6 +180,29 @@ def test_min_peak_deformation_lowers_the_peak():
     assert peak(result) < peak(by_force), "min-peak deformation does not lower the peak"
 
 
+def test_jerk_limited_min_force_is_well_posed():
+    """With the jerk bounded the optimum converges fast, and lies between the unbounded
+    optimum on the same grid (fewer constraints: a lower bound) and the quintic."""
+    problem, unbounded = solved("paper_min_force")
+    limited = load_problem(PROBLEMS / "paper_min_force_jerk_limited.toml")
+    values = []
+    for n in (20, 50):
+        tr = dataclasses.replace(limited.transcription, intervals=n)
+        r = pmplan.solve(dataclasses.replace(limited, transcription=tr))
+        check_limits_and_boundaries(limited, r)
+        t, acc = r.trajectory.t, r.trajectory.eta_dd
+        jerk = np.diff(acc, axis=0) / np.diff(t)[:, None]  # exact: eta_dd is piecewise linear
+        assert np.all(np.abs(jerk) <= limited.limits.eta_ddd_max * (1 + 1e-6)), "jerk limit"
+        values.append(r.force_l2)
+    assert abs(values[1] - values[0]) / values[1] < 1e-2, f"not converged: {values}"
+    tr = paper_trajectory(2001)
+    f = problem.robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd)
+    quintic_l2 = float(np.trapezoid(np.sum(f**2, axis=1), tr.t))
+    assert problem.transcription.intervals == limited.transcription.intervals == 20
+    assert unbounded.force_l2 <= values[0] * (1 + 1e-6), (values, unbounded.force_l2)
+    assert values[1] <= quintic_l2, (values, quintic_l2)
+
+
 def test_objective_converges_with_refinement():
     """Halving the interval length roughly halves the change of the objective (first
     order: the optimum starts with a boundary layer in the jerk, resolved by the grid)."""

@@ -64,7 +64,8 @@ class Limits:
 
     eta_lower, eta_upper (3,) [m, rad, rad]: the workspace box;
     q_lower, q_upper (3,) [m]: actuator strokes (None: unlimited);
-    q_d_max (3,) [m/s], f_max (3,) [N], eta_d_max (3,) [m/s, rad/s] (None: unlimited);
+    q_d_max (3,) [m/s], f_max (3,) [N], eta_d_max (3,) [m/s, rad/s], eta_ddd_max (3,)
+    [m/s^3, rad/s^3] (the jerk, the control; None: unlimited);
     reach_margin: lower bound of the normalized root arguments [-] (0 is the edge
     of the reachable set); singular_margin: lower bound of |det(J_q diag(1, 1/l3, 1/l3))|.
     """
@@ -76,6 +77,7 @@ class Limits:
     q_d_max: np.ndarray | None = None
     f_max: np.ndarray | None = None
     eta_d_max: np.ndarray | None = None
+    eta_ddd_max: np.ndarray | None = None
     reach_margin: float = 0.05
     singular_margin: float = 0.05
 

@@ -182,6 +182,8 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
         viol("eta_d_max", np.abs(eta_d) - lim.eta_d_max, lim.eta_d_max)
     if lim.f_max is not None:
         viol("f_max", np.abs(f) - lim.f_max, lim.f_max)
+    if lim.eta_ddd_max is not None and problem.path is None:
+        viol("eta_ddd_max", np.abs(raw.U.T) - lim.eta_ddd_max, lim.eta_ddd_max)
     if lim.q_d_max is not None:
         viol("q_d_max", np.abs(q_d) - lim.q_d_max, lim.q_d_max)
     stroke = np.ptp(q, axis=0) + 1e-3

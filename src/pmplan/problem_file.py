@@ -41,6 +41,7 @@ _SECTIONS = {
         "q_d_max",
         "f_max",
         "eta_d_max",
+        "eta_ddd_max",
         "reach_margin",
         "singular_margin",
     },  # fmt: skip
@@ -224,6 +225,7 @@ def _limits(rd: _Reader, t: dict, robot: Robot) -> Limits:
         q_d_max=opt3("q_d_max"),
         f_max=opt3("f_max"),
         eta_d_max=opt3("eta_d_max"),
+        eta_ddd_max=opt3("eta_ddd_max"),
         reach_margin=rd.number("limits.reach_margin", t.get("reach_margin", 0.05), nonneg=True),
         singular_margin=rd.number(
             "limits.singular_margin", t.get("singular_margin", 0.05), nonneg=True

@@ -508,10 +508,14 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
     ubx.append(x_final / x_scale)
     x0.append(x_final / x_scale)
     w_parts.append(ca.vec(Us))
-    lbx.append(np.full(n * N, -np.inf))
-    ubx.append(np.full(n * N, np.inf))
+    u_max = np.full(n, np.inf)
+    if lim.eta_ddd_max is not None and problem.path is None:
+        u_max = np.asarray(lim.eta_ddd_max, float) / u_scale
+    lbx.append(np.tile(-u_max, N))
+    ubx.append(np.tile(u_max, N))
     u_guess = np.diff(guess[2 * n :, :, :][:, :, [0, -1]], axis=2)[:, :, 0] / (T_ref / N)
-    x0.append((u_guess / u_scale[:, None]).ravel(order="F"))
+    u_guess = np.clip(u_guess / u_scale[:, None], -u_max[:, None], u_max[:, None])
+    x0.append(u_guess.ravel(order="F"))
     for extra_var in (peak, dpeak):
         if extra_var is not None:
             w_parts.append(extra_var)

@@ -25,6 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = [
     "paper_min_force",
+    "paper_min_force_jerk_limited",
     "paper_min_peak_force",
     "paper_min_deformation",
     "paper_min_time",

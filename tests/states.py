@@ -2,15 +2,28 @@
 
 from __future__ import annotations
 
+import warnings
+from pathlib import Path
+
 import numpy as np
 
 from pmplan import Robot, SingularPoseError
+from pmplan.params import PhysicalConsistencyWarning
+
+ROBOTS = Path(__file__).resolve().parents[1] / "problems" / "robots"
 
 #: rates of the size of trajectory (49): peak eta_d [m/s, rad/s] and eta_dd [m/s^2, rad/s^2]
 SCALE_D = np.array([0.2, 1.3, 1.3])
 SCALE_DD = np.array([1.5, 10.0, 10.0])
 #: keep clear of det J_q = 0 (finite-difference steps would straddle it)
 RCOND_MIN = 1e-3
+
+
+def load_robot(name: str) -> Robot:
+    """A robot preset of problems/robots by name, the paper's inertia warning silenced."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        return Robot.from_file(ROBOTS / f"{name}.toml")
 
 
 def random_poses(robot: Robot, n: int, seed: int) -> np.ndarray:

@@ -10,15 +10,13 @@ of the potential; the NOC forces against the independent Lagrange formulation
 from __future__ import annotations
 
 import math
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
-from states import random_poses, random_states
+from states import load_robot, random_poses, random_states
 
 from pmplan import BODY_NAMES, POINT_NAMES, Robot, SingularPoseError, UnreachablePoseError
-from pmplan.params import PhysicalConsistencyWarning
 from pmplan.reference import lagrange_inverse_dynamics
 from pmplan.trajectory import paper_trajectory, quintic
 
@@ -38,20 +36,14 @@ H_SPACE = 1e-4
 H_TIME = 1e-4
 
 
-def _load(name: str) -> Robot:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        return Robot.from_file(ROBOTS / f"{name}.toml")
-
-
 @pytest.fixture(scope="module", params=PRESETS)
 def robot(request) -> Robot:
-    return _load(request.param)
+    return load_robot(request.param)
 
 
 @pytest.fixture(scope="module")
 def paper() -> Robot:
-    return _load("paper")
+    return load_robot("paper")
 
 
 # ---------------------------------------------------------------- helpers (MODEL.md)
@@ -369,7 +361,7 @@ def test_mass_matrix_spd_over_workspace(robot):
 
 @pytest.mark.parametrize("preset", PRESETS)
 def test_noc_equals_lagrange(preset):
-    robot = _load(preset)
+    robot = load_robot(preset)
     lag = lagrange_inverse_dynamics(robot.params)
     eta, eta_d, eta_dd = random_states(robot, 200, seed=8)
     f = robot.actuation_forces(eta, eta_d, eta_dd)
@@ -469,7 +461,7 @@ def test_stacked_inverse_dynamics_equals_noc(preset):
     from pmplan.dynamics import stacked_inverse_dynamics
     from pmplan.kinematics import closed_form_pose
 
-    robot = _load(preset)
+    robot = load_robot(preset)
     e, ed, edd = (ca.SX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
     f = stacked_inverse_dynamics(closed_form_pose(e, robot.params), e, ed, edd, robot.params)
     fn = ca.Function("stacked", [e, ed, edd], [ca.cse(f)])

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from scipy.linalg import null_space
 from scipy.optimize import brentq
+from states import load_robot
 from states import random_states as shared_random_states
 
 from pmplan import Robot
@@ -58,15 +59,9 @@ Y = np.array([0.0, 1.0, 0.0])
 RAILS = {1: np.array([0.0, 1.0, 0.0]), 2: np.array([0.0, 1.0, 0.0]), 3: np.array([1.0, 0, 0])}
 
 
-def _load(name: str) -> Robot:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        return Robot.from_file(ROBOTS / f"{name}.toml")
-
-
 @pytest.fixture(scope="module", params=PRESETS)
 def robot(request) -> Robot:
-    return _load(request.param)
+    return load_robot(request.param)
 
 
 def random_states(robot: Robot, n: int, seed: int, det_min: float = DET_MIN):
@@ -247,7 +242,7 @@ def test_rigid_system_rank_42_null_space_2_unique_with_compatibility(robot):
 def test_paper_conditions_singular_on_trajectory_49():
     """The paper's conditions lose rank where compat_det = 0 (t ~ 0.441 s on (49)):
     the 44 x 44 system is singular there, the energy conditions are not."""
-    robot = _load("paper")
+    robot = load_robot("paper")
     fns = reaction_functions(robot, "paper")
     tr = paper_trajectory(501)
     det = solve_reactions(robot, tr.eta, tr.eta_d, tr.eta_dd, "paper").compat_det
@@ -331,7 +326,7 @@ def test_links_1_2_equal_deflection_and_twist(robot):
 def test_cantilever_formulas_follow_castigliano():
     """delta = dU*/d(tip force along u), tau = dU*/d(tip torque): the closed-form cantilever
     formulas against the complementary energy integrated by Simpson's rule."""
-    params = _load("paper").params
+    params = load_robot("paper").params
     rng = np.random.default_rng(7)
     Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     frame = ca.SX(Q * np.sign(np.linalg.det(Q)))
@@ -358,7 +353,7 @@ def test_static_mirror_symmetry():
     """At eta = (z, 0, 0) at rest the mechanism is symmetric under Y -> -Y: limb 2's
     wrenches mirror limb 1's (forces as vectors, moments as pseudo-vectors), the twists
     are opposite, and the paper's (equal) twists therefore vanish."""
-    robot = _load("physical")
+    robot = load_robot("physical")
     Mirror = np.diag([1.0, -1.0, 1.0])
     for compatibility in COMPATIBILITY:
         R = solve_reactions(robot, [0.05, 0.0, 0.0], np.zeros(3), np.zeros(3), compatibility)
@@ -441,7 +436,7 @@ def test_energy_solution_minimizes_complementary_energy(robot):
 def test_bad_pose_and_shapes_raise():
     from pmplan import UnreachablePoseError
 
-    robot = _load("paper")
+    robot = load_robot("paper")
     z = np.zeros(3)
     with pytest.raises(UnreachablePoseError, match="unreachable"):
         joint_reactions(robot, [0.2, 0.0, 0.0], z, z)
@@ -454,7 +449,7 @@ def test_bad_pose_and_shapes_raise():
 def test_functions_differentiate_for_the_planner():
     """The planner's use: MX calls and their jacobians; d(deflection)/d(eta_dd) against
     central differences."""
-    robot = _load("paper")
+    robot = load_robot("paper")
     fn = reaction_functions(robot, "energy").deformation
     e, ed, edd = (ca.MX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
     J = ca.Function("J", [e, ed, edd], [ca.jacobian(fn(e, ed, edd)[0], edd)])

@@ -209,6 +209,22 @@ def _triangle_violations(name: str, inertia: tuple[float, float, float]) -> list
     return [f"{name}.inertia {list(inertia)}" for _ in bad[:1]]
 
 
+def read_toml(path: Path, kind: str) -> dict:
+    """The parsed TOML file; ConfigError if it is missing, a directory or not TOML.
+
+    kind: what the file should be ("robot", "problem"), for the message.
+    """
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(path, "<file>", str(path), f"no such {kind} file") from None
+    except IsADirectoryError:
+        raise ConfigError(path, "<file>", str(path), f"is a directory, not a {kind} file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, "<file>", str(path), f"not valid TOML: {exc}") from None
+
+
 def _caller_stacklevel() -> int:
     """The stacklevel of the first frame outside pmplan (a warning points at the user)."""
     frame, level = sys._getframe(1), 1
@@ -224,13 +240,7 @@ def load_robot_params(path: str | Path, data: dict | None = None) -> RobotParams
     """
     path = Path(path)
     if data is None:
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise ConfigError(path, "<file>", str(path), "no such robot file") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(path, "<file>", str(path), f"not valid TOML: {exc}") from None
+        data = read_toml(path, "robot")
     known = set(_REQUIRED) | set(_OPTIONAL)
     for key in data:
         if key not in known:

@@ -8,7 +8,6 @@ the key and the value (``ConfigError``).
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +23,7 @@ from .ocp import (
     TranscriptionOptions,
     VerifyOptions,
 )
+from .params import read_toml
 from .robot import Robot
 
 _TOP = {"robot", "name", "description", "horizon", "start", "end", "objective", "limits",
@@ -103,15 +103,7 @@ def load_problem(path: str | Path) -> Problem:
     """Read, validate and build the Problem of a problem file (ConfigError if bad)."""
     path = Path(path)
     rd = _Reader(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(path, "<file>", str(path), "no such problem file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, "<file>", str(path), f"not valid TOML: {exc}") from None
-    except IsADirectoryError:
-        raise ConfigError(path, "<file>", str(path), "is a directory, not a problem file") from None
+    data = read_toml(path, "problem")
     for key in data:
         if key not in _TOP:
             rd.fail(key, data[key], f"unknown key (known: {', '.join(sorted(_TOP))})")

@@ -10,7 +10,6 @@ of the potential; the NOC forces against the independent Lagrange formulation
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +19,6 @@ from pmplan import BODY_NAMES, POINT_NAMES, Robot, SingularPoseError, Unreachabl
 from pmplan.reference import lagrange_inverse_dynamics
 from pmplan.trajectory import paper_trajectory, quintic
 
-ROBOTS = Path(__file__).resolve().parents[1] / "problems" / "robots"
 PRESETS = ("paper", "physical")
 
 #: Loop-closure residuals [m] (and orthonormality, dimensionless).

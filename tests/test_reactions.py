@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -40,7 +39,6 @@ from pmplan.reactions import (
 )
 from pmplan.trajectory import paper_trajectory, quintic, read_csv
 
-ROBOTS = Path(__file__).resolve().parents[1] / "problems" / "robots"
 PRESETS = ("paper", "physical")
 N_STATES = 6
 #: Newton-Euler residuals with FD accelerations (O(h^2) ~ 1e-8), relative to the largest

@@ -51,7 +51,7 @@ def _plain_noc(robot: Robot) -> ca.Function:
     e, ed, edd = (ca.SX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
     pose = closed_form_pose(e, robot.params)
     J_q_inv, _ = inverse_3x3(ca.jacobian(pose.q, e))
-    M_eta, h, _ = reduced_dynamics(body_terms(pose, e, ed, robot.params), ed, robot.params.g)
+    M_eta, h = reduced_dynamics(body_terms(pose, e, ed, robot.params), ed, robot.params.g)
     return ca.Function("noc_plain", [e, ed, edd], [J_q_inv.T @ (M_eta @ edd + h)])
 
 

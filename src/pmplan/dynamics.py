@@ -59,7 +59,7 @@ def body_inertias(params: RobotParams) -> dict[str, tuple[float, ca.DM]]:
     return out
 
 
-def dot(J: ca.SX, eta: ca.SX, eta_d: ca.SX) -> ca.SX:
+def time_derivative(J: ca.SX, eta: ca.SX, eta_d: ca.SX) -> ca.SX:
     """Time derivative of J(eta) along eta_d: sum_j dJ/deta_j eta_d_j (same shape as J)."""
     return ca.reshape(ca.jtimes(ca.vec(J), eta, eta_d), J.shape[0], J.shape[1])
 
@@ -83,15 +83,14 @@ def body_terms(pose: SymbolicPose, eta: ca.SX, eta_d: ca.SX, params: RobotParams
     return out
 
 
-def reduced_dynamics(terms: dict, eta_d: ca.SX, g: float) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """M_eta (3, 3) [SI], h (3,) [N or N m per eta unit] and the gravity part of h.
+def reduced_dynamics(terms: dict, eta_d: ca.SX, g: float) -> tuple[ca.SX, ca.SX]:
+    """M_eta (3, 3) [SI] and h (3,) [N or N m per eta unit].
 
     M_eta = T^T M T;  h = T^T (M T_d + W T) eta_d - T^T G g, summed body by body.
     """
     grav = ca.DM([0.0, 0.0, -g])
     M_eta = ca.SX.zeros(3, 3)
     h = ca.SX.zeros(3)
-    h_g = ca.SX.zeros(3)
     for b in terms.values():
         omega = b.J_w @ eta_d
         Iw = b.inertia @ omega
@@ -99,8 +98,7 @@ def reduced_dynamics(terms: dict, eta_d: ca.SX, g: float) -> tuple[ca.SX, ca.SX,
         gravity = -b.mass * (b.J_v.T @ grav)
         h += b.mass * (b.J_v.T @ b.a0) + b.J_w.T @ (b.inertia @ b.alpha0 + ca.cross(omega, Iw))
         h += gravity
-        h_g += gravity
-    return M_eta, h, h_g
+    return M_eta, h
 
 
 def inverse_3x3(A: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -133,7 +131,7 @@ def noc_matrices(terms: dict, eta: ca.SX, eta_d: ca.SX, g: float) -> dict[str, c
     T = ca.vertcat(*rows_T)
     return {
         "T": T,
-        "T_d": dot(T, eta, eta_d),
+        "T_d": time_derivative(T, eta, eta_d),
         "M": ca.diagcat(*M_blocks),
         "W": ca.diagcat(*W_blocks),
         "G": ca.vertcat(*G_rows),

@@ -122,8 +122,9 @@ def load_problem(path: str | Path) -> Problem:
 
     horizon = _horizon(rd, rd.table(data, "horizon"))
     limits = _limits(rd, rd.table(data, "limits"), robot)
-    objective, weights = _objective(rd, rd.table(data, "objective"), horizon)
-    compat = rd.table(data, "objective").get("compatibility", "energy")
+    objective_table = rd.table(data, "objective")
+    objective, weights = _objective(rd, objective_table, horizon)
+    compat = objective_table.get("compatibility", "energy")
     if compat not in ("energy", "paper"):
         rd.fail("objective.compatibility", compat, 'expected "energy" or "paper"')
     transcription = _transcription(rd, rd.table(data, "transcription"), data.get("ipopt", {}))

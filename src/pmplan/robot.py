@@ -43,9 +43,7 @@ from .dynamics import (
     noc_matrices,
     reduced_dynamics,
     stacked_inverse_dynamics,
-)
-from .dynamics import (
-    dot as time_derivative,
+    time_derivative,
 )
 from .errors import ConfigError, PoseError, SingularPoseError, UnreachablePoseError
 from .kinematics import BODY_NAMES, POINT_NAMES, angular_velocity_jacobian, closed_form_pose
@@ -166,7 +164,7 @@ class Robot:
         J_q = ca.jacobian(pose.q, eta)
         J_q_inv, det_Jq = inverse_3x3(J_q)
         terms = body_terms(pose, eta, eta_d, p)
-        M_eta, h, _ = reduced_dynamics(terms, eta_d, p.g)
+        M_eta, h = reduced_dynamics(terms, eta_d, p.g)
         # eq. (41) evaluated body by body from one stacked Jacobian (same f as
         # J_q^-T (M_eta eta_dd + h), about 2/3 of the instructions).
         f_expr = stacked_inverse_dynamics(pose, eta, eta_d, eta_dd, p)
@@ -294,7 +292,7 @@ class Robot:
             det_Jq=float(det.ravel()[0]),
         )
 
-    def _eval(self, fn: ca.Function, arrays: list, names: list[str], check: bool = True):
+    def _eval(self, fn: ca.Function, arrays: list, names: list[str]):
         pts = []
         single = True
         for a, n in zip(arrays, names, strict=True):
@@ -303,8 +301,7 @@ class Robot:
             single = single and s
         n = max(p_.shape[0] for p_ in pts)
         pts = [np.broadcast_to(p_, (n, 3)) for p_ in pts]
-        if check:
-            self.check_poses(pts[0])
+        self.check_poses(pts[0])
         out = np.asarray(fn(*[p_.T for p_ in pts])).reshape(3, n).T
         return out[0] if single else out
 

@@ -549,9 +549,8 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
         term_refs[name] = ref
         J = J + obj[name] * terms[name] / ref
     if peak is not None:  # start the peak at the guess's peak force
-        x0v[-1 if dpeak is None else -2] = np.max(np.abs(_guess_forces(problem))) / _force_ref(
-            problem
-        )
+        peak0 = np.max(np.abs(_guess_outputs(problem, None)))
+        x0v[-1 if dpeak is None else -2] = peak0 / _force_ref(problem)
 
     point_names = ["E", "Ed", "Edd"] + list(pts)
     unpack = ca.Function(
@@ -595,11 +594,6 @@ def _start_state(problem: Problem):
     if problem.path is None:
         return problem.start.eta, problem.start.eta_d, problem.start.eta_dd
     return problem.path.eta(np.array([0.0]))[0], np.zeros(3), np.zeros(3)
-
-
-def _guess_forces(problem: Problem) -> np.ndarray:
-    """Actuator forces (n, 3) [N] of the quintic guess (boundary states included)."""
-    return _guess_outputs(problem, None)
 
 
 def _guess_outputs(problem: Problem, fn: ca.Function | None) -> np.ndarray:

@@ -41,30 +41,15 @@ def register(sub) -> None:
     p.add_argument("--nz", type=int, default=61, help="grid points in z (default 61)")
     p.add_argument("--ntheta", type=int, default=41, help="grid points in theta (default 41)")
     p.add_argument("--nphi", type=int, default=41, help="grid points in phi (default 41)")
-    p.add_argument(
-        "--z-range",
-        type=float,
-        nargs=2,
-        metavar=("LO", "HI"),
-        default=None,
-        help="z range [m] (default: the robot file's workspace)",
-    )
-    p.add_argument(
-        "--theta-range",
-        type=float,
-        nargs=2,
-        metavar=("LO", "HI"),
-        default=None,
-        help="theta range [rad] (default: the workspace)",
-    )
-    p.add_argument(
-        "--phi-range",
-        type=float,
-        nargs=2,
-        metavar=("LO", "HI"),
-        default=None,
-        help="phi range [rad] (default: the workspace)",
-    )
+    for name, unit in (("z", "m"), ("theta", "rad"), ("phi", "rad")):
+        p.add_argument(
+            f"--{name}-range",
+            type=float,
+            nargs=2,
+            metavar=("LO", "HI"),
+            default=None,
+            help=f"{name} range [{unit}] (default: the robot file's workspace)",
+        )
     p.add_argument(
         "--heights",
         type=float,

@@ -26,15 +26,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+import pmplan.crosscheck.engine as cc  # noqa: E402
 from pmplan import Robot  # noqa: E402
-from pmplan import crosscheck as cc  # noqa: E402
-from pmplan.trajectory import paper_trajectory  # noqa: E402
+from pmplan.motion.trajectory import paper_trajectory  # noqa: E402
 
 
 def robot(preset: str) -> Robot:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return Robot.from_file(ROOT / "problems" / "robots" / f"{preset}.toml")
+        return Robot.preset(preset)
 
 
 def late_rel(r, t_from: float = 0.1) -> float:

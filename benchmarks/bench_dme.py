@@ -1,4 +1,4 @@
-"""Benchmark of the DME maps (pmplan.dme): poses per second, and the full 61 x 41 x 41 grid.
+"""Benchmark of the DME maps (pmplan.analysis.dme): poses per second, the 61 x 41 x 41 grid.
 
 Measured side by side in one run (medians of --repeat runs):
 
@@ -22,8 +22,9 @@ import warnings
 
 import numpy as np
 
-from pmplan import Robot, dme
-from pmplan.dme import _build, _stacked
+from pmplan import Robot
+from pmplan.analysis import dme
+from pmplan.analysis.dme import _build, _stacked
 
 
 def median_time(fun, repeat: int) -> float:
@@ -48,7 +49,7 @@ def grid_points(robot: Robot, nz: int, nt: int, nphi: int) -> np.ndarray:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--robot", default="problems/robots/paper.toml")
+    ap.add_argument("--robot", default="paper")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--pointwise", type=int, default=300, help="poses for the pointwise loop")
     args = ap.parse_args()

@@ -24,10 +24,15 @@ import casadi as ca
 import numpy as np
 
 from pmplan import Robot
-from pmplan.dynamics import body_terms, inverse_3x3, reduced_dynamics, stacked_inverse_dynamics
-from pmplan.kinematics import closed_form_pose
-from pmplan.params import PhysicalConsistencyWarning
-from pmplan.reference import lagrange_inverse_dynamics
+from pmplan.model.dynamics import (
+    body_terms,
+    inverse_3x3,
+    reduced_dynamics,
+    stacked_inverse_dynamics,
+)
+from pmplan.model.kinematics import closed_form_pose
+from pmplan.model.lagrange import lagrange_inverse_dynamics
+from pmplan.model.params import PhysicalConsistencyWarning
 
 ROOT = Path(__file__).resolve().parents[1]
 N_BATCH = 10_000
@@ -99,7 +104,7 @@ def timings(fns: dict[str, ca.Function], states) -> dict[str, dict[str, float]]:
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--robot", default=str(ROOT / "problems/robots/paper.toml"))
+    ap.add_argument("--robot", default="paper")
     ap.add_argument("--png", default=None, help="also write a bar chart (PNG)")
     args = ap.parse_args(argv)
     with warnings.catch_warnings():

@@ -37,7 +37,7 @@ CHILD = r"""
 import dataclasses, json, resource, sys, time, warnings
 warnings.simplefilter("ignore")
 import pmplan
-from pmplan.transcription import build
+from pmplan.planning.transcription import build
 problem = pmplan.load_problem(sys.argv[1])
 tr = dataclasses.replace(problem.transcription, intervals=int(sys.argv[2]), degree=int(sys.argv[3]))
 problem = dataclasses.replace(problem, transcription=tr)

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from pmplan import Robot
-from pmplan.params import PhysicalConsistencyWarning
-from pmplan.reactions import reaction_functions
+from pmplan.analysis.reactions import reaction_functions
+from pmplan.model.params import PhysicalConsistencyWarning
 
 ROOT = Path(__file__).resolve().parents[1]
 N_BATCH = 5_000
@@ -40,7 +40,7 @@ def _median_time(fn, repeats: int = REPEATS) -> float:
 def main() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        robot = Robot.from_file(ROOT / "problems" / "robots" / "paper.toml")
+        robot = Robot.preset("paper")
     rng = np.random.default_rng(0)
     ws = robot.params.workspace
     c, h = ws.centre, 0.4 * (ws.upper - ws.lower)

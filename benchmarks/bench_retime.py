@@ -1,4 +1,4 @@
-"""Benchmark of the time-optimal retiming (pmplan.retime) on the paper's path at 300 N.
+"""Benchmark of the time-optimal retiming (pmplan.retiming.retime) on the paper's path at 300 N.
 
 Retiming time for 100 and 1,000 gridpoints and the share spent in the model,
 three ways side by side in one run:
@@ -20,10 +20,10 @@ import warnings
 from pathlib import Path
 
 from pmplan import Robot
-from pmplan.params import PhysicalConsistencyWarning
-from pmplan.path import GeometricPath
-from pmplan.retime import retime
-from pmplan.trajectory import PAPER_END, PAPER_START
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.motion.path import GeometricPath
+from pmplan.motion.trajectory import PAPER_END, PAPER_START
+from pmplan.retiming.retime import retime
 
 ROOT = Path(__file__).resolve().parents[1]
 F_MAX = 300.0
@@ -40,7 +40,7 @@ def main() -> None:
     args = ap.parse_args()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        robot = Robot.from_file(ROOT / "problems" / "robots" / "paper.toml")
+        robot = Robot.preset("paper")
     path = GeometricPath.line(PAPER_START, PAPER_END)
     limits = {"f_max": F_MAX}
     print(f"paper path (straight line in eta), |f_i| <= {F_MAX:g} N; medians of {args.repeats}")

@@ -5,8 +5,9 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-from pmplan import Robot, dme
-from pmplan.params import PhysicalConsistencyWarning
+from pmplan import Robot
+from pmplan.analysis import dme
+from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.plotting import plot_dme_global, plot_dme_maps, save_figure
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -16,7 +17,7 @@ def main() -> None:
     warnings.simplefilter("ignore", PhysicalConsistencyWarning)
     maps = {}
     for name in ("paper", "physical"):
-        robot = Robot.from_file(ROOT / "problems" / "robots" / f"{name}.toml")
+        robot = Robot.preset(name)
         maps[name] = dme.dme_map(robot)  # 61 x 41 x 41, the workspace box
         fig = plot_dme_maps(maps[name], title=f"{name} preset: w_T (top), w_R (bottom)")
         save_figure(fig, ROOT / "docs" / f"dme_maps_{name}.png", dpi=68)

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from pmplan import Robot
-from pmplan.params import PhysicalConsistencyWarning
+from pmplan.model.lagrange import lagrange_inverse_dynamics
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.motion.trajectory import paper_trajectory, quintic
 from pmplan.plotting import plot_forces_vs_paper, save_figure
-from pmplan.reference import lagrange_inverse_dynamics
-from pmplan.trajectory import paper_trajectory, quintic
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_PEAKS = np.array([250.0, 190.0, 60.0])  # the paper's text on Fig. 4 [N]
@@ -28,8 +28,8 @@ H = 1e-4  # time step of dE/dt by central differences, Richardson-extrapolated [
 def main() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        robot = Robot.from_file(ROOT / "problems/robots/paper.toml")
-    phys = Robot.from_file(ROOT / "problems/robots/physical.toml")
+        robot = Robot.preset("paper")
+    phys = Robot.preset("physical")
     tr = paper_trajectory(2001)
     f = robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd)
     fs = robot.static_forces(tr.eta)

@@ -21,18 +21,18 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 from pmplan import Robot
-from pmplan.params import PhysicalConsistencyWarning
+from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.plotting import plot_forces, plot_mechanism, plot_parasitic
-from pmplan.reference import lagrange_inverse_dynamics
-from pmplan.trajectory import paper_trajectory
+from pmplan.model.lagrange import lagrange_inverse_dynamics
+from pmplan.motion.trajectory import paper_trajectory
 
 # show figures inline (the tests run with MPLBACKEND=Agg)
 %matplotlib inline
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # the paper's inertias
-    robot = Robot.from_file("../problems/robots/paper.toml")
-physical = Robot.from_file("../problems/robots/physical.toml")
+    robot = Robot.preset("paper")
+physical = Robot.preset("physical")
 robot""",
     ),
     ("md", "## The mechanism\n\nTwo poses: the workspace centre and the start of (49)."),
@@ -68,7 +68,7 @@ print(f"|x| <= {1e3 * np.abs(x).max():.2f} mm, |y| <= {1e3 * np.abs(y).max():.2f
         """## Forces along the paper's trajectory (49)
 
 The NOC closed form (`robot.actuation_forces`) and the independent Lagrange formulation
-(`pmplan.reference`), for the paper preset and the physically consistent preset.
+(`pmplan.model.lagrange`), for the paper preset and the physically consistent preset.
 The paper reports peaks of about 250 / 190 / 60 N (see `docs/model.md` for the comparison).""",
     ),
     (

@@ -15,7 +15,7 @@ constraint components and 3 actuator forces): limbs 1 and 2 impose the same two
 constraints on the platform. The paper settles the two redundant constraints with the
 compatible deformation of links 1 and 2 (eqs. 42-43), cantilevers clamped at A_i:
 equal deflection of B along u and equal twist about the link axis (`compatibility="paper"`).
-`pmplan.reactions` also offers `compatibility="energy"` (Menabrea: the complementary
+`pmplan.analysis.reactions` also offers `compatibility="energy"` (Menabrea: the complementary
 energy of links 1 and 2 is stationary in both redundant modes).""",
     ),
     (
@@ -26,16 +26,16 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 from pmplan import Robot
-from pmplan.params import PhysicalConsistencyWarning
+from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.plotting import plot_deformation, plot_reactions
-from pmplan.reactions import JOINT_NAMES, reaction_functions, solve_reactions
-from pmplan.trajectory import paper_trajectory
+from pmplan.analysis.reactions import JOINT_NAMES, reaction_functions, solve_reactions
+from pmplan.motion.trajectory import paper_trajectory
 
 %matplotlib inline
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # the paper's inertias
-    robot = Robot.from_file("../problems/robots/paper.toml")
+    robot = Robot.preset("paper")
 print(robot.params.stiffness)  # the default section: aluminium, solid 10 mm round rod
 fns = reaction_functions(robot)
 print("instructions:", fns.reactions.n_instructions(), "(NOC forces alone:",

@@ -21,7 +21,7 @@ The dynamic manipulability ellipsoids (DME) of the 2PUR-PSR, read as in MODEL.md
   $\\tilde M \\tilde J_T^+$ and $\\tilde M \\tilde J_R^+$ (1: isotropic),
 * $w_{GT}(z)$, $w_{GR}(z)$ — their means over the $(\\theta, \\phi)$ square.
 
-Everything comes from `pmplan.dme`; grid points that are unreachable, singular or beyond the
+Everything comes from `pmplan.analysis.dme`; grid points that are unreachable, singular or beyond the
 parallel singularity (det $J_q$ of the other sign than at the workspace centre) are masked,
 never given a number.""",
     ),
@@ -33,13 +33,14 @@ from dataclasses import replace
 import matplotlib.pyplot as plt
 import numpy as np
 
-from pmplan import Robot, dme
-from pmplan.params import PhysicalConsistencyWarning
+from pmplan import Robot
+from pmplan.analysis import dme
+from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.plotting import plot_dme_global, plot_dme_maps
 
 warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # the paper preset's inertias
-paper = Robot.from_file("../problems/robots/paper.toml")
-physical = Robot.from_file("../problems/robots/physical.toml")""",
+paper = Robot.preset("paper")
+physical = Robot.preset("physical")""",
     ),
     ("md", "## One pose: the two ellipsoids"),
     (

@@ -23,9 +23,9 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 import pmplan
-from pmplan.params import PhysicalConsistencyWarning
+from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.plotting import plot_force_overlay, plot_solution
-from pmplan.trajectory import paper_trajectory
+from pmplan.motion.trajectory import paper_trajectory
 
 %matplotlib inline
 warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # the paper's inertias""",

@@ -14,7 +14,7 @@ CELLS = [
 
 Along a fixed path eta(s), s in [0, 1], the fastest rest-to-rest motion that keeps the
 actuator forces |f_i| <= f_max (and optionally the actuator speeds |q_d_i| and eta_d)
-within limits. `pmplan.retime` writes f = a(s) s_dd + b(s) s_d^2 + c(s) from the model
+within limits. `pmplan.retiming.retime` writes f = a(s) s_dd + b(s) s_d^2 + c(s) from the model
 (evaluated for all gridpoints in one CasADi call) and hands it to toppra as a
 second-order constraint; the result is re-checked on a dense time grid by the model.""",
     ),
@@ -26,18 +26,18 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 from pmplan import Robot
-from pmplan.params import PhysicalConsistencyWarning
-from pmplan.path import GeometricPath
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.motion.path import GeometricPath
 from pmplan.plotting import plot_forces
 from pmplan.plotting.retime import plot_retime
-from pmplan.retime import retime
-from pmplan.trajectory import PAPER_END, PAPER_START, paper_trajectory
+from pmplan.retiming.retime import retime
+from pmplan.motion.trajectory import PAPER_END, PAPER_START, paper_trajectory
 
 %matplotlib inline
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # the paper's inertias
-    robot = Robot.from_file("../problems/robots/paper.toml")
+    robot = Robot.preset("paper")
 line = GeometricPath.line(PAPER_START, PAPER_END)  # the path of (49)
 line""",
     ),

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from pmplan import Robot, SingularPoseError
-from pmplan.params import PhysicalConsistencyWarning
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.model.presets import preset_path
 
-ROBOTS = Path(__file__).resolve().parents[1] / "problems" / "robots"
+ROBOTS = preset_path("paper").parent
 
 #: rates of the size of trajectory (49): peak eta_d [m/s, rad/s] and eta_dd [m/s^2, rad/s^2]
 SCALE_D = np.array([0.2, 1.3, 1.3])
@@ -20,7 +20,7 @@ RCOND_MIN = 1e-3
 
 
 def load_robot(name: str) -> Robot:
-    """A robot preset of problems/robots by name, the paper's inertia warning silenced."""
+    """A robot preset by name, the paper's inertia warning silenced."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
         return Robot.from_file(ROBOTS / f"{name}.toml")

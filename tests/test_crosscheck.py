@@ -9,7 +9,6 @@ are in docs/crosscheck.md.
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 import warnings
@@ -19,11 +18,13 @@ import numpy as np
 import pytest
 
 from pmplan import Robot
-from pmplan.trajectory import PAPER_END, PAPER_START, paper_trajectory, quintic, read_csv
+from pmplan.io.csvfile import read_csv
+from pmplan.model.presets import preset_path
+from pmplan.motion.trajectory import PAPER_END, PAPER_START, paper_trajectory, quintic
 
 pytest.importorskip("exudyn")
 
-from pmplan import crosscheck as cc  # noqa: E402
+import pmplan.crosscheck.engine as cc  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESETS = ("paper", "physical")
@@ -37,7 +38,7 @@ FORWARD_ANG_TOL = np.radians(0.1)
 TRACKING_TOL = 1e-5
 #: Newton-Euler residual of slider 3 and link 3 with the engine's reactions [N, N m].
 NEWTON_EULER_TOL = 1e-3
-#: Limb-3 reactions of the engine and of pmplan.reactions, fraction of the peak.
+#: Limb-3 reactions of the engine and of pmplan.analysis.reactions, fraction of the peak.
 REACTION_TOL_REL = 5e-3
 #: Two splits of the redundancy: actuator forces and limb-3 forces agree to this fraction.
 SPLIT_TOL_REL = 1e-5
@@ -48,7 +49,7 @@ H2_RATIO = (3.0, 5.0)
 def _robot(preset: str) -> Robot:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the paper preset's triangle-inequality warning
-        return Robot.from_file(ROOT / "problems" / "robots" / f"{preset}.toml")
+        return Robot.preset(preset)
 
 
 @pytest.fixture(scope="module", params=PRESETS)
@@ -72,11 +73,11 @@ def inverse(robots):
 def test_pmplan_imports_without_exudyn():
     code = (
         "import sys; sys.modules['exudyn'] = None\n"
-        "import pmplan, pmplan.cli, pmplan.crosscheck\n"
+        "import pmplan, pmplan.cli, pmplan.crosscheck, pmplan.crosscheck.engine\n"
         "pmplan.cli.build_parser()\n"
         "assert not pmplan.crosscheck.exudyn_available()\n"
         "try:\n"
-        "    pmplan.crosscheck._exudyn()\n"
+        "    pmplan.crosscheck.engine._exudyn()\n"
         "except pmplan.crosscheck.CrosscheckError as e:\n"
         "    print('ok', e)\n"
     )
@@ -228,12 +229,9 @@ def test_limb3_reactions_close_newton_euler(robots, inverse, preset):
     assert np.abs(np.einsum("ki,ki->k", MB, v)).max() < 1e-4, "B3 moment about its axis v"
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("pmplan.reactions") is None, reason="pmplan.reactions not built yet"
-)
 def test_limb3_reactions_agree_with_pmplan_reactions(robots, inverse, preset):
     """P3, A3, B3 do not depend on how the redundancy is split: engine == joint_reactions."""
-    from pmplan.reactions import joint_reactions
+    from pmplan.analysis.reactions import joint_reactions
 
     traj = paper_trajectory(401)
     W = joint_reactions(robots[preset], traj.eta, traj.eta_d, traj.eta_dd)
@@ -296,8 +294,8 @@ def _planner_api():
     if hasattr(pmplan, "load_problem") and hasattr(pmplan, "solve"):
         return pmplan.load_problem, pmplan.solve
     try:  # before the lead exports them
-        from pmplan.planner import solve
-        from pmplan.problem_file import load_problem
+        from pmplan.planning.planner import solve
+        from pmplan.planning.problem_file import load_problem
     except ImportError:
         pytest.skip("planner not available yet (pmplan.load_problem / pmplan.solve)")
     return load_problem, solve
@@ -423,13 +421,13 @@ def test_cli_writes_csv_plot_and_prints_largest_difference(tmp_path, capsys):
 
 def test_cli_reads_a_trajectory_csv(tmp_path, capsys):
     from pmplan.cli import main
-    from pmplan.trajectory import write_csv
+    from pmplan.io.csvfile import write_csv
 
     traj = quintic(np.linspace(0, 0.4, 81), [0.03, 0.0, 0.05], [0.06, 0.1, -0.05], 0.4)
     path = tmp_path / "traj.csv"
     write_csv(path, traj.columns())
     robot = tmp_path / "phys.toml"
-    robot.write_text((ROOT / "problems" / "robots" / "physical.toml").read_text())
+    robot.write_text((preset_path("physical")).read_text())
     out = tmp_path / "cc"
     assert (
         main(["crosscheck", "--robot", str(robot), "--trajectory", str(path), "--out", str(out)])

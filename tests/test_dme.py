@@ -1,4 +1,4 @@
-"""Dynamic manipulability (pmplan.dme) against independent computations.
+"""Dynamic manipulability (pmplan.analysis.dme) against independent computations.
 
 Independent route (no DME code): M~ from central differences of robot.actuation_forces
 in eta_dd (f is affine in eta_dd, so the differences are exact up to rounding) and of
@@ -15,9 +15,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pmplan import Robot, SingularPoseError, UnreachablePoseError, dme
+from pmplan import Robot, SingularPoseError, UnreachablePoseError
+from pmplan.analysis import dme
 from pmplan.cli import main
-from pmplan.params import PhysicalConsistencyWarning
+from pmplan.model.params import PhysicalConsistencyWarning
 
 ROBOTS = ("paper", "physical")
 #: step of the central differences of the pose [m, rad]
@@ -37,7 +38,7 @@ N_POSES = 6
 def robot(request) -> Robot:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        return Robot.from_file(f"problems/robots/{request.param}.toml")
+        return Robot.preset(request.param)
 
 
 def random_poses(robot: Robot, n: int, seed: int) -> np.ndarray:

@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from pmplan.path import GeometricPath
-from pmplan.trajectory import PAPER_END, PAPER_START, paper_trajectory
+from pmplan.motion.path import GeometricPath
+from pmplan.motion.trajectory import PAPER_END, PAPER_START, paper_trajectory
 
 FD_STEP = 1e-6
 #: Central differences of a cubic with step 1e-6: truncation ~ h^2 |eta_sss|, rounding ~ eps/h.

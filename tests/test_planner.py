@@ -18,8 +18,8 @@ import pytest
 import pmplan
 from pmplan.cli import main as cli_main
 from pmplan.errors import SolveError, VerificationError
-from pmplan.problem_file import load_problem
-from pmplan.trajectory import paper_trajectory, quintic
+from pmplan.motion.trajectory import paper_trajectory, quintic
+from pmplan.planning.problem_file import load_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -30,12 +30,12 @@ LIMIT_TOL = 5e-3
 #: Boundary states of the dense trajectory: absolute tolerance (SI).
 BOUNDARY_TOL = 1e-7
 
-warnings.filterwarnings("ignore", category=pmplan.params.PhysicalConsistencyWarning)
+warnings.filterwarnings("ignore", category=pmplan.model.params.PhysicalConsistencyWarning)
 
-_SOLVED: dict[str, pmplan.planner.Result] = {}
+_SOLVED: dict[str, pmplan.planning.planner.Result] = {}
 
 
-def solved(name: str) -> tuple[pmplan.ocp.Problem, pmplan.planner.Result]:
+def solved(name: str) -> tuple[pmplan.planning.problem.Problem, pmplan.planning.planner.Result]:
     """Each shipped problem solved once per test session."""
     problem = load_problem(PROBLEMS / f"{name}.toml")
     if name not in _SOLVED:
@@ -127,7 +127,7 @@ def test_physical_preset_problem_with_strokes_and_speeds():
 
 
 def test_min_deformation_lowers_the_deformation():
-    from pmplan.reactions import deformation
+    from pmplan.analysis.reactions import deformation
 
     problem, result = solved("paper_min_deformation")
     check_limits_and_boundaries(problem, result)
@@ -164,7 +164,7 @@ def test_energy_and_weighted_sum_objectives():
 
 
 def test_min_peak_deformation_lowers_the_peak():
-    from pmplan.reactions import deformation
+    from pmplan.analysis.reactions import deformation
 
     problem, by_force = solved("paper_min_force")
     peak_problem = dataclasses.replace(problem, objective={"deformation_peak": 1.0})
@@ -250,7 +250,7 @@ def test_verification_failure_is_a_failure(tmp_path):
 
 def test_cli_solve_writes_the_documented_outputs(tmp_path, capsys):
     src = PROBLEMS / "paper_min_peak_force.toml"
-    text = src.read_text().replace('"robots/paper.toml"', f'"{PROBLEMS / "robots/paper.toml"}"')
+    text = src.read_text()
     text = text.replace("intervals = 20", "intervals = 8")
     prob = tmp_path / "p.toml"
     prob.write_text(text)
@@ -273,7 +273,7 @@ def test_cli_solve_writes_the_documented_outputs(tmp_path, capsys):
 
 
 def test_the_nlp_can_be_inspected_before_solving_and_starts_from_the_quintic():
-    from pmplan.transcription import build
+    from pmplan.planning.transcription import build
 
     problem = load_problem(PROBLEMS / "paper_min_force.toml")
     nlp = build(problem)

@@ -12,11 +12,12 @@ from hypothesis import strategies as st
 
 from pmplan.cli import main as cli_main
 from pmplan.errors import ConfigError
-from pmplan.params import PhysicalConsistencyWarning
-from pmplan.problem_file import load_problem
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.model.presets import preset_path
+from pmplan.planning.problem_file import load_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-ROBOT = (PROBLEMS / "robots" / "paper.toml").as_posix()
+ROBOT = preset_path("paper").as_posix()
 
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 

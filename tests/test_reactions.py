@@ -21,11 +21,7 @@ from states import load_robot
 from states import random_states as shared_random_states
 
 from pmplan import Robot
-from pmplan.cli import main
-from pmplan.dynamics import body_inertias, body_terms
-from pmplan.kinematics import closed_form_pose
-from pmplan.params import PhysicalConsistencyWarning
-from pmplan.reactions import (
+from pmplan.analysis.reactions import (
     COMPATIBILITY,
     JOINT_BODIES,
     JOINT_NAMES,
@@ -37,7 +33,12 @@ from pmplan.reactions import (
     reaction_functions,
     solve_reactions,
 )
-from pmplan.trajectory import paper_trajectory, quintic, read_csv
+from pmplan.cli import main
+from pmplan.io.csvfile import read_csv
+from pmplan.model.dynamics import body_inertias, body_terms
+from pmplan.model.kinematics import closed_form_pose
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.motion.trajectory import paper_trajectory, quintic
 
 PRESETS = ("paper", "physical")
 N_STATES = 6

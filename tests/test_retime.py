@@ -1,7 +1,7 @@
-"""Time-optimal retiming (pmplan.retime, TOPP-RA) against independent references.
+"""Time-optimal retiming (pmplan.retiming.retime, TOPP-RA) against independent references.
 
 - the path coefficients a, b, c against the independent Lagrange formulation
-  (pmplan.reference) of the inverse dynamics;
+  (pmplan.model.lagrange) of the inverse dynamics;
 - forces (by the closed-form model and by Lagrange) and speeds on the dense
   time grid within 1.001 x their limits;
 - the bang-bang property: away from the ends some limit is (nearly) active;
@@ -27,11 +27,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pmplan import PoseError, Robot, SolveError
-from pmplan.params import PhysicalConsistencyWarning
-from pmplan.path import GeometricPath
-from pmplan.reference import lagrange_inverse_dynamics
-from pmplan.retime import RetimeLimits, path_coefficients, retime
-from pmplan.trajectory import PAPER_END, PAPER_START, paper_trajectory
+from pmplan.model.lagrange import lagrange_inverse_dynamics
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.model.presets import preset_path
+from pmplan.motion.path import GeometricPath
+from pmplan.motion.trajectory import PAPER_END, PAPER_START, paper_trajectory
+from pmplan.retiming.retime import RetimeLimits, path_coefficients, retime
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "paper_path_time_optimal.toml"
@@ -56,7 +57,7 @@ F_MAX = 300.0
 def robot() -> Robot:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        return Robot.from_file(ROOT / "problems" / "robots" / "paper.toml")
+        return Robot.preset("paper")
 
 
 @pytest.fixture(scope="module")
@@ -255,7 +256,7 @@ def test_force_limit_below_the_static_load_is_a_clear_solve_error(robot, line):
 
 def test_retime_command_writes_the_solve_columns(tmp_path):
     from pmplan.cli import main
-    from pmplan.commands.retime import TRAJECTORY_COLUMNS
+    from pmplan.cli.retime import TRAJECTORY_COLUMNS
 
     out = tmp_path / "rt"
     with warnings.catch_warnings():
@@ -315,7 +316,7 @@ def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
 
 
 def _problem_file(tmp_path: Path, path_lines: str, f_max: float) -> Path:
-    robot_file = (ROOT / "problems" / "robots" / "paper.toml").as_posix()
+    robot_file = preset_path("paper").as_posix()
     text = (
         f'robot = "{robot_file}"\n'
         f"[path]\n{path_lines}\ngridpoints = 200\n"
@@ -330,7 +331,7 @@ def _problem_file(tmp_path: Path, path_lines: str, f_max: float) -> Path:
 def test_retime_command_on_a_trajectory_csv_path(tmp_path, paper_result):
     """[path] trajectory = CSV of (49): its path is the line, so is its minimum time."""
     from pmplan.cli import main
-    from pmplan.trajectory import write_csv
+    from pmplan.io.csvfile import write_csv
 
     write_csv(tmp_path / "paper49.csv", paper_trajectory(301).columns())
     problem = _problem_file(tmp_path, 'trajectory = "paper49.csv"', F_MAX)

@@ -9,16 +9,16 @@ import copy
 import math
 import tomllib
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pmplan import ConfigError, Robot
 from pmplan.cli import main
-from pmplan.params import PhysicalConsistencyWarning, Stiffness, Workspace, load_robot_params
+from pmplan.model.params import PhysicalConsistencyWarning, Stiffness, Workspace, load_robot_params
+from pmplan.model.presets import preset_path
 
-ROBOTS = Path(__file__).resolve().parents[1] / "problems" / "robots"
+ROBOTS = preset_path("paper").parent
 ROBOT_FILES = sorted(ROBOTS.glob("*.toml"))
 PAPER = ROBOTS / "paper.toml"
 

@@ -11,10 +11,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from pmplan.compiled import compiled
-from pmplan.params import PhysicalConsistencyWarning
-from pmplan.problem_file import load_problem
-from pmplan.transcription import build
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.planning.compiled import compiled
+from pmplan.planning.problem_file import load_problem
+from pmplan.planning.transcription import build
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: relative agreement of two exact derivative computations

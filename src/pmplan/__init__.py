@@ -1,6 +1,32 @@
-"""pmplan: model, optimal control and retiming of the 2PUR-PSR parallel manipulator."""
+"""pmplan: model, optimal control and retiming of the 2PUR-PSR parallel manipulator.
 
-from .errors import (
+    import pmplan
+    robot = pmplan.Robot.preset("paper")
+    result = pmplan.solve(pmplan.load_problem("problems/paper_min_force.toml"))
+    timed = pmplan.retime(robot, path, pmplan.RetimeLimits(f_max=300.0))
+
+The packages, bottom up (imports run one way, checked by ``lint-imports``):
+``motion`` and ``io`` (motions in eta, file formats), ``model``, ``analysis``;
+then ``planning``, ``retiming``, ``crosscheck`` side by side; then ``plotting`` and
+``cli``. toppra (``retime``, ``RetimeLimits``, ``RetimeResult``) and exudyn
+(``crosscheck``) are imported only when first used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
+
+from pmplan.analysis import (
+    Deformation,
+    DmeMap,
+    deformation,
+    dme_indices,
+    dme_map,
+    joint_reactions,
+)
+from pmplan.errors import (
     ConfigError,
     PmplanError,
     PoseError,
@@ -9,27 +35,93 @@ from .errors import (
     UnreachablePoseError,
     VerificationError,
 )
-from .ocp import Problem
-from .planner import Result, Verification, solve
-from .problem_file import load_problem
-from .robot import BODY_NAMES, POINT_NAMES, KinematicMaps, Pose, Robot
+from pmplan.io import read_trajectory, write_csv
+from pmplan.model import (
+    BODY_NAMES,
+    POINT_NAMES,
+    PRESETS,
+    KinematicMaps,
+    Pose,
+    Robot,
+    RobotParams,
+)
+from pmplan.motion import GeometricPath, Trajectory, paper_trajectory, quintic
+from pmplan.planning import (
+    BoundaryState,
+    Horizon,
+    Limits,
+    Problem,
+    Result,
+    TranscriptionOptions,
+    Verification,
+    VerifyOptions,
+    load_problem,
+    solve,
+)
+
+if TYPE_CHECKING:
+    from pmplan.retiming import RetimeLimits, RetimeResult, retime
+
+try:
+    __version__ = version("pmplan")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0+unknown"
+
+#: Names imported on first use (they load toppra): name -> module.
+_LAZY = {
+    "retime": "pmplan.retiming",
+    "RetimeLimits": "pmplan.retiming",
+    "RetimeResult": "pmplan.retiming",
+    "crosscheck": "pmplan.crosscheck",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        module = importlib.import_module(_LAZY[name])
+        return module if name == "crosscheck" else getattr(module, name)
+    raise AttributeError(f"module 'pmplan' has no attribute {name!r}")
+
 
 __all__ = [
     "BODY_NAMES",
     "POINT_NAMES",
+    "PRESETS",
+    "BoundaryState",
     "ConfigError",
+    "Deformation",
+    "DmeMap",
+    "GeometricPath",
+    "Horizon",
     "KinematicMaps",
+    "Limits",
     "PmplanError",
     "Pose",
     "PoseError",
     "Problem",
     "Result",
+    "RetimeLimits",
+    "RetimeResult",
     "Robot",
+    "RobotParams",
     "SingularPoseError",
     "SolveError",
+    "Trajectory",
+    "TranscriptionOptions",
     "UnreachablePoseError",
     "Verification",
     "VerificationError",
+    "VerifyOptions",
+    "__version__",
+    "deformation",
+    "dme_indices",
+    "dme_map",
+    "joint_reactions",
     "load_problem",
+    "paper_trajectory",
+    "quintic",
+    "read_trajectory",
+    "retime",
     "solve",
+    "write_csv",
 ]

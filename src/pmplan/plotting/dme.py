@@ -1,7 +1,7 @@
 """Dynamic manipulability maps (like the paper's Fig. 6).
 
 ``plot_dme_maps``: contour maps of w_T and w_R over (theta, phi) at a few heights;
-``plot_dme_global``: w_GT(z) and w_GR(z). Both take a ``pmplan.dme.DmeMap``; grid
+``plot_dme_global``: w_GT(z) and w_GR(z). Both take a ``pmplan.analysis.dme.DmeMap``; grid
 points that are unreachable or singular are left blank and marked (x), never coloured.
 """
 

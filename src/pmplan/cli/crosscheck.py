@@ -1,0 +1,119 @@
+"""``pmplan crosscheck``: pmplan's actuator forces against the Exudyn multibody engine."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pmplan.cli.common import add_robot_argument, robot_path, trajectory_from_args
+from pmplan.io.csvfile import write_csv
+from pmplan.io.output import atomic_output_dir, write_json
+from pmplan.model.robot import Robot
+
+#: Samples of (49) when no trajectory is given (the engine's grid is set by --step).
+PAPER_SAMPLES = 401
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "crosscheck",
+        help="actuator forces of pmplan and of the Exudyn multibody engine, side by side",
+    )
+    add_robot_argument(p)
+    p.add_argument(
+        "--trajectory",
+        default=None,
+        help="trajectory CSV (t, z, theta, phi, ...); default: the paper's (49) over 0.5 s",
+    )
+    p.add_argument("--out", default="results/crosscheck", help="output directory")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
+    p.add_argument("--step", type=float, default=1.25e-3, help="engine time step [s] (1.25e-3)")
+    p.add_argument(
+        "--method",
+        choices=("trapezoidal", "genalpha"),
+        default="trapezoidal",
+        help="engine integrator: trapezoidal, index 2 (default) or generalized-alpha, index 3",
+    )
+    p.add_argument(
+        "--spectral-radius",
+        type=float,
+        default=0.5,
+        help="generalized-alpha rho_inf (with --method genalpha; default 0.5)",
+    )
+    p.add_argument(
+        "--forward",
+        action="store_true",
+        help="also integrate the free robot under pmplan's forces (h = 0.1 ms; slower)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import pmplan.crosscheck.engine as cc
+    from pmplan.errors import ConfigError
+
+    if not args.step > 0:
+        raise ConfigError("<command line>", "--step", args.step, "must be positive [s]")
+    if not 0.0 <= args.spectral_radius <= 1.0:
+        raise ConfigError(
+            "<command line>", "--spectral-radius", args.spectral_radius, "must be in [0, 1]"
+        )
+    robot = Robot.from_file(robot_path(args.robot))
+    traj, label = trajectory_from_args(args.trajectory, PAPER_SAMPLES)
+    settings = cc.EngineSettings(
+        step=args.step, method=args.method, spectral_radius=args.spectral_radius
+    )
+    res = cc.engine_inverse_dynamics(robot, traj, settings)
+    fwd = cc.engine_forward_check(robot, traj) if args.forward else None
+
+    from pmplan.plotting import plot_crosscheck, save_figure
+
+    cols = {"t": res.t}
+    for i in range(3):
+        cols[f"f{i + 1}"] = res.f_model[:, i]
+    for i in range(3):
+        cols[f"f{i + 1}_engine"] = res.f_engine[:, i]
+    diff = res.max_abs_diff
+    k, i = np.unravel_index(np.argmax(np.abs(res.f_engine - res.f_model)), res.f_model.shape)
+    summary = {
+        "robot": robot.params.source,
+        "trajectory": label,
+        "engine": "exudyn",
+        "step_s": res.settings.step,
+        "method": res.settings.method,
+        "spectral_radius": res.settings.spectral_radius if args.method == "genalpha" else None,
+        "n_steps": res.n_steps,
+        "peak_abs_force_N": res.peak,
+        "max_abs_diff_N": diff,
+        "rel_max_diff": res.rel_max_diff,
+        "worst_at": {"t_s": float(res.t[k]), "actuator": int(i) + 1},
+        "platform_tracking_max_abs": np.abs(res.eta_engine - res.eta_plan).max(axis=0),
+    }
+    if fwd is not None:
+        summary["forward"] = {
+            "step_s": fwd.settings.step,
+            "max_position_error_m": fwd.max_pos_error,
+            "max_rotation_error_rad": fwd.max_ang_error,
+        }
+    with atomic_output_dir(args.out, args.force) as tmp:
+        write_csv(tmp / "crosscheck.csv", cols)
+        write_json(tmp / "summary.json", summary)
+        fig = plot_crosscheck(
+            res.t,
+            res.f_model,
+            res.f_engine,
+            title=f"{robot.params.name}: {label}, pmplan vs Exudyn",
+        )
+        save_figure(fig, tmp / "crosscheck.png")
+    print(
+        f"largest difference |f_engine - f|: {diff.max():.4g} N at t = {res.t[k]:.4f} s "
+        f"(f{i + 1}) = {res.rel_max_diff:.3e} of the peak {res.peak:.2f} N"
+    )
+    print(f"per actuator [N]: f1 {diff[0]:.3g}, f2 {diff[1]:.3g}, f3 {diff[2]:.3g}")
+    if fwd is not None:
+        mm, deg = 1e3 * fwd.max_pos_error, np.degrees(fwd.max_ang_error)
+        print(
+            f"forward check (h = {fwd.settings.step:g} s): platform within "
+            f"{mm:.4f} mm and {deg:.4f} deg of the plan"
+        )
+    print(f"wrote {args.out}/crosscheck.csv, crosscheck.png, summary.json")
+    return 0

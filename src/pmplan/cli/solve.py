@@ -1,0 +1,57 @@
+"""``pmplan solve PROBLEM.toml [--out DIR]``: plan, verify, write the results and plots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pmplan.io.csvfile import write_csv
+from pmplan.io.output import atomic_output_dir, write_json
+from pmplan.planning.problem_file import load_problem
+
+
+def register(sub) -> None:
+    p = sub.add_parser("solve", help="solve a trajectory-optimization problem file")
+    p.add_argument("problem", help="problem file (TOML), see problems/README.md")
+    p.add_argument("--out", default=None, help="output directory (default results/<problem name>)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
+    p.add_argument("--quiet", action="store_true", help="do not print IPOPT's progress")
+    p.set_defaults(func=run)
+
+
+def write_result(result, problem, out: Path, force: bool) -> None:
+    """trajectory.csv, summary.json, solution.png into ``out`` (atomically)."""
+    from pmplan.plotting import plot_solution, save_figure
+
+    with atomic_output_dir(out, force) as tmp:
+        write_csv(tmp / "trajectory.csv", result.trajectory.columns())
+        summary = result.summary()
+        summary["problem_file"] = problem.source
+        summary["robot_file"] = problem.robot.params.source
+        write_json(tmp / "summary.json", summary)
+        fig = plot_solution(result.trajectory, problem.limits, title=problem.name)
+        save_figure(fig, tmp / "solution.png")
+
+
+def run(args) -> int:
+    from pmplan.planning.planner import solve
+
+    problem = load_problem(args.problem)
+    out = Path(args.out) if args.out else Path("results") / problem.name
+    if out.exists() and not args.force:
+        raise FileExistsError(f"{out}: exists; pass --force to overwrite it")
+    result = solve(problem, verbose=not args.quiet)
+    write_result(result, problem, out, args.force)
+    v = result.verification
+    pk = result.peak_forces
+    print(
+        f"{problem.name}: {result.status} in {result.iterations} iterations "
+        f"(build {result.build_time:.2f} s, solve {result.solve_time:.2f} s)\n"
+        f"  duration {result.duration:.4f} s, "
+        f"peak |f| = {pk[0]:.2f} / {pk[1]:.2f} / {pk[2]:.2f} N, "
+        f"integral f^T f dt = {result.force_l2:.1f} N^2 s\n"
+        f"  verified on {len(result.trajectory.t)} points: largest limit violation "
+        f"{v.max_limit_violation:.2e} ({v.worst_limit}), "
+        f"force difference {v.force_difference:.3g} N"
+    )
+    print(f"wrote {out}/trajectory.csv, summary.json, solution.png")
+    return 0

@@ -1,0 +1,54 @@
+"""Writing results: a directory is filled under a temporary name, then moved into place.
+
+A failure while writing leaves nothing half-written, and an existing result is
+not overwritten unless ``force`` is given.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from pmplan.errors import PmplanError
+
+
+class OutputExistsError(PmplanError, FileExistsError):
+    """The output directory exists and --force was not given."""
+
+
+@contextmanager
+def atomic_output_dir(out: str | Path, force: bool = False) -> Iterator[Path]:
+    """Yield a temporary directory beside ``out``; on success it becomes ``out``."""
+    out = Path(out)
+    if out.exists() and not force:
+        raise OutputExistsError(f"{out}: exists; pass --force to overwrite it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if out.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+        old.rmdir()
+        out.rename(old)
+        tmp.rename(out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        tmp.rename(out)
+
+
+def write_json(path: str | Path, data: dict) -> None:
+    """Write a dict as indented JSON (numpy scalars and arrays converted)."""
+
+    def default(o):
+        if hasattr(o, "tolist"):
+            return o.tolist()
+        raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+    Path(path).write_text(json.dumps(data, indent=2, default=default) + "\n")

@@ -1,0 +1,28 @@
+"""The planner: the optimal control Problem, problem files, the direct-collocation
+transcription (the only code that touches IPOPT), solve and dense verification."""
+
+from pmplan.planning.planner import Result, Verification, solve
+from pmplan.planning.problem import (
+    OBJECTIVE_TERMS,
+    BoundaryState,
+    Horizon,
+    Limits,
+    Problem,
+    TranscriptionOptions,
+    VerifyOptions,
+)
+from pmplan.planning.problem_file import load_problem
+
+__all__ = [
+    "OBJECTIVE_TERMS",
+    "BoundaryState",
+    "Horizon",
+    "Limits",
+    "Problem",
+    "Result",
+    "TranscriptionOptions",
+    "Verification",
+    "VerifyOptions",
+    "load_problem",
+    "solve",
+]

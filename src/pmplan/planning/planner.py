@@ -1,0 +1,277 @@
+"""Solve a Problem and verify the solution with the analytical model.
+
+    result = pmplan.solve(pmplan.load_problem("problems/paper_min_force.toml"))
+
+``solve`` builds the collocation NLP, runs IPOPT, samples the collocation
+polynomials on a grid ``verify.refine`` times denser, and re-evaluates forces,
+q, q_d and every limit there with the model. A solve whose IPOPT status is not
+a success, or whose verification exceeds its tolerance, raises SolveError
+(``exc.result`` holds the typed Result for inspection).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pmplan.errors import PoseError, SolveError, VerificationError
+from pmplan.motion.trajectory import Trajectory, motion_columns
+from pmplan.planning.problem import Problem
+from pmplan.planning.transcription import CollocationNLP, RawSolution, build, lagrange_matrix
+
+
+@dataclass(frozen=True)
+class Verification:
+    """The dense-grid re-evaluation of a solution.
+
+    max_limit_violation: the largest violation of any limit, relative to that limit
+    (0 when all hold); worst_limit: which; force_difference: the largest |f_NLP - f_model|
+    on the dense grid [N] (f_NLP: the NLP's force polynomial); force_difference_rel: the
+    same over the peak force; boundary_error: largest deviation of the dense trajectory's
+    ends from the boundary states (scaled); violations: per-limit relative violation.
+    """
+
+    max_limit_violation: float
+    worst_limit: str
+    force_difference: float
+    force_difference_rel: float
+    boundary_error: float
+    passed: bool
+    violations: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class Result:
+    """A solved (or failed) problem. Units SI; trajectory on the dense grid with the
+    columns of ``pmplan solve`` (trajectory.extra holds x, y, q*, q*_d, f*, and the
+    deformation deflection1, deflection2 [m], twist1, twist2 [rad])."""
+
+    name: str
+    success: bool
+    status: str
+    objective: float
+    terms: dict[str, float]
+    duration: float
+    iterations: int
+    build_time: float
+    solve_time: float
+    trajectory: Trajectory
+    verification: Verification
+    n_variables: int
+    n_constraints: int
+    compatibility: str = "energy"
+    raw: RawSolution | None = None
+
+    @property
+    def f(self) -> np.ndarray:
+        """Actuator forces on the dense grid (n, 3) [N]."""
+        return np.column_stack([self.trajectory.extra[f"f{i}"] for i in (1, 2, 3)])
+
+    @property
+    def peak_forces(self) -> np.ndarray:
+        """max_t |f_i| (3,) [N]."""
+        return np.abs(self.f).max(axis=0)
+
+    @property
+    def force_l2(self) -> float:
+        """The integral of f^T f dt on the dense grid [N^2 s] (trapezoidal)."""
+        return float(np.trapezoid(np.sum(self.f**2, axis=1), self.trajectory.t))
+
+    def summary(self) -> dict[str, Any]:
+        """The figures of summary.json."""
+        v = self.verification
+        return {
+            "problem": self.name,
+            "status": self.status,
+            "success": self.success,
+            "objective": self.objective,
+            "objective_terms": self.terms,
+            "duration_s": self.duration,
+            "peak_abs_force_N": self.peak_forces,
+            "force_l2_N2s": self.force_l2,
+            "deformation_compatibility": self.compatibility,
+            "peak_abs_deflection_m": np.abs(
+                np.column_stack([self.trajectory.extra[f"deflection{i}"] for i in (1, 2)])
+            ).max(axis=0),
+            "peak_abs_twist_rad": np.abs(
+                np.column_stack([self.trajectory.extra[f"twist{i}"] for i in (1, 2)])
+            ).max(axis=0),
+            "iterations": self.iterations,
+            "build_time_s": self.build_time,
+            "solve_time_s": self.solve_time,
+            "n_variables": self.n_variables,
+            "n_constraints": self.n_constraints,
+            "verification": {
+                "passed": v.passed,
+                "max_limit_violation_rel": v.max_limit_violation,
+                "worst_limit": v.worst_limit,
+                "force_difference_N": v.force_difference,
+                "force_difference_rel": v.force_difference_rel,
+                "boundary_error": v.boundary_error,
+                "violations_rel": v.violations,
+            },
+        }
+
+
+def dense_samples(nlp: CollocationNLP, raw: RawSolution, refine: int):
+    """Sample the collocation polynomials: t (m,) [s], eta, eta_d, eta_dd (m, 3), and
+    the NLP's force polynomial f_nlp (m, 3) [N] at the same times."""
+    opt = nlp.problem.transcription
+    N, d = opt.intervals, opt.degree
+    s = np.arange(refine * d) / (refine * d)
+    L = lagrange_matrix(nlp.tau, s)  # (len(s), d+1)
+    h = raw.T / N
+    f_pts = raw.points["f"]
+    ts, xs, fs = [], [], []
+    for k in range(N):
+        xs.append(raw.X[:, k, :] @ L.T)
+        fs.append(f_pts[:, nlp.point_index[k]] @ L.T)
+        ts.append((k + s) * h)
+    ts.append([raw.T])
+    xs.append(raw.X_end[:, None])
+    fs.append(f_pts[:, [nlp.end_index]])
+    t = np.concatenate(ts)
+    x = np.hstack(xs)
+    eta, eta_d, eta_dd = (np.asarray(v).T for v in nlp.to_eta.map(x.shape[1])(x))
+    return t, eta, eta_d, eta_dd, np.hstack(fs).T
+
+
+def _deformation_columns(problem: Problem, eta, eta_d, eta_dd) -> dict[str, np.ndarray]:
+    """deflection1, deflection2 [m] (along u) and twist1, twist2 [rad] of links 1 and 2,
+    under the problem's compatibility conditions."""
+    from pmplan.analysis.reactions import deformation
+
+    d = deformation(problem.robot, eta, eta_d, eta_dd, problem.compatibility)
+    return {
+        "deflection1": d.deflection[:, 0],
+        "deflection2": d.deflection[:, 1],
+        "twist1": d.twist[:, 0],
+        "twist2": d.twist[:, 1],
+    }
+
+
+def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verification]:
+    """Re-evaluate the solution with the model on the dense grid."""
+    problem = nlp.problem
+    robot = problem.robot
+    lim = problem.limits
+    t, eta, eta_d, eta_dd, f_nlp = dense_samples(nlp, raw, problem.verify.refine)
+    violations: dict[str, float] = {}
+    try:
+        f = robot.actuation_forces(eta, eta_d, eta_dd)
+    except PoseError as exc:
+        traj = Trajectory(t, eta, eta_d, eta_dd)
+        ver = Verification(np.inf, f"reachability: {exc}", np.inf, np.inf, np.inf, False)
+        return traj, ver
+    ik = robot.fn.ik(eta.T)
+    q = np.asarray(ik[0]).T
+    P = np.asarray(ik[1]).T
+    margin = np.asarray(ik[4]).T
+    det_n = np.asarray(ik[5]).ravel() / robot.params.geometry.l3**2
+    q_d = robot.actuator_velocities(eta, eta_d)
+
+    def viol(name, excess, scale):
+        violations[name] = float(max(0.0, np.max(excess / scale)))
+
+    span = lim.eta_upper - lim.eta_lower
+    viol("eta_lower", lim.eta_lower - eta, span)
+    viol("eta_upper", eta - lim.eta_upper, span)
+    if lim.eta_d_max is not None:
+        viol("eta_d_max", np.abs(eta_d) - lim.eta_d_max, lim.eta_d_max)
+    if lim.f_max is not None:
+        viol("f_max", np.abs(f) - lim.f_max, lim.f_max)
+    if lim.eta_ddd_max is not None and problem.path is None:
+        viol("eta_ddd_max", np.abs(raw.U.T) - lim.eta_ddd_max, lim.eta_ddd_max)
+    if lim.q_d_max is not None:
+        viol("q_d_max", np.abs(q_d) - lim.q_d_max, lim.q_d_max)
+    stroke = np.ptp(q, axis=0) + 1e-3
+    if lim.q_lower is not None:
+        viol("q_lower", lim.q_lower - q, stroke)
+    if lim.q_upper is not None:
+        viol("q_upper", q - lim.q_upper, stroke)
+    if lim.reach_margin > 0:
+        viol("reach_margin", lim.reach_margin - margin, lim.reach_margin)
+    if lim.singular_margin > 0:
+        sign = np.sign(det_n[0]) or 1.0
+        viol("singular_margin", lim.singular_margin - sign * det_n, lim.singular_margin)
+    worst = max(violations, key=violations.get) if violations else "none"
+    max_v = violations.get(worst, 0.0)
+
+    peak = max(float(np.max(np.abs(f))), 1.0)
+    fdiff = float(np.max(np.abs(f - f_nlp)))
+    x_scale = np.maximum(span, 1e-9)
+    b_err = 0.0
+    for k_, bs in ((0, problem.start), (-1, problem.end)):
+        for got, want, sc in (
+            (eta[k_], bs.eta, x_scale),
+            (eta_d[k_], bs.eta_d, x_scale / max(raw.T, 1e-9)),
+            (eta_dd[k_], bs.eta_dd, x_scale / max(raw.T, 1e-9) ** 2),
+        ):
+            b_err = max(b_err, float(np.max(np.abs(got - want) / sc)))
+    passed = (
+        max_v <= problem.verify.limit_tol
+        and fdiff / peak <= problem.verify.force_tol
+        and b_err <= 1e-6
+    )
+    extra = motion_columns(P, q, q_d, f)
+    extra.update(_deformation_columns(problem, eta, eta_d, eta_dd))
+    traj = Trajectory(t, eta, eta_d, eta_dd, extra)
+    ver = Verification(max_v, worst, fdiff, fdiff / peak, b_err, passed, violations)
+    return traj, ver
+
+
+def solve(
+    problem: Problem, verbose: bool = False, raise_on_failure: bool = True, extra=None
+) -> Result:
+    """Build, solve and verify. Raises SolveError (IPOPT failed) or VerificationError
+    (a limit or tolerance exceeded on the dense grid) unless raise_on_failure is False.
+
+    verbose: print IPOPT's progress; extra: the deformation point function, if the
+    objective needs one (by default taken from pmplan.analysis.reactions when it is needed).
+    """
+    if extra is None and any(k.startswith("deformation") for k in problem.objective):
+        from pmplan.analysis.reactions import deformation_point_function
+
+        extra = deformation_point_function(problem.robot, problem.compatibility)
+    nlp = build(problem, extra=extra)
+    raw = nlp.solve(verbose=verbose)
+    traj, ver = verify(nlp, raw)
+    result = Result(
+        name=problem.name,
+        success=raw.success and ver.passed,
+        status=raw.status,
+        objective=raw.objective,
+        terms=raw.terms,
+        duration=raw.T,
+        iterations=raw.iterations,
+        build_time=nlp.build_time,
+        solve_time=raw.solve_time,
+        trajectory=traj,
+        verification=ver,
+        n_variables=nlp.n_variables,
+        n_constraints=nlp.n_constraints,
+        compatibility=problem.compatibility,
+        raw=raw,
+    )
+    if raise_on_failure and not raw.success:
+        exc = SolveError(
+            f"{problem.source}: IPOPT did not succeed: status {raw.status} after "
+            f"{raw.iterations} iterations; at its last iterate the largest limit violation "
+            f"is {ver.max_limit_violation:.3g} of the limit ({ver.worst_limit}): the problem "
+            "may be infeasible (check the limits and the duration)"
+        )
+        exc.result = result
+        raise exc
+    if raise_on_failure and not ver.passed:
+        exc = VerificationError(
+            f"{problem.source}: verification failed: largest limit violation "
+            f"{ver.max_limit_violation:.3g} ({ver.worst_limit}, tolerance "
+            f"{problem.verify.limit_tol:g}), force difference {ver.force_difference_rel:.3g} "
+            f"of peak (tolerance {problem.verify.force_tol:g}), boundary error "
+            f"{ver.boundary_error:.3g}"
+        )
+        exc.result = result
+        raise exc
+    return result

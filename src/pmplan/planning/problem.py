@@ -1,0 +1,134 @@
+"""The optimal-control problem, declared: what to optimize and under which limits.
+
+A ``Problem`` says *what* (robot, horizon, boundary states, objective, limits);
+``transcription.py`` says *how* (direct collocation, IPOPT). Nothing here reads
+files (``problem_file.py`` does) or touches a solver.
+
+State x = (eta, eta_d, eta_dd) (9,), control: the jerk eta_ddd (3,), so that
+the actuator forces f(eta, eta_d, eta_dd) are continuous in time and the end
+accelerations can be prescribed. SI units throughout: eta [m, rad, rad].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pmplan.model.robot import Robot
+
+#: Objective terms and what each integrates or bounds (all SI).
+OBJECTIVE_TERMS = {
+    "force_l2": "integral of f^T W f dt [N^2 s]",
+    "force_peak": "max_i |f_i| over the trajectory [N]",
+    "deformation_l2": "integral of |delta|^2 dt, delta = (deflection [m] / l3, twist [rad])",
+    "deformation_peak": "max |delta| over the trajectory (same normalization)",
+    "time": "the duration [s]",
+    "energy": "integral of sum_i |f_i q_i_d| dt, smoothed [J]",
+}
+
+
+@dataclass(frozen=True)
+class BoundaryState:
+    """eta (3,) [m, rad, rad], eta_d (3,) [m/s, rad/s], eta_dd (3,) [m/s^2, rad/s^2]."""
+
+    eta: np.ndarray
+    eta_d: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    eta_dd: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def x(self) -> np.ndarray:
+        """The state (9,) = (eta, eta_d, eta_dd)."""
+        return np.concatenate([self.eta, self.eta_d, self.eta_dd])
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """A fixed duration [s] (``duration``), or free within [lower, upper] [s]."""
+
+    duration: float | None = 0.5
+    lower: float = 0.01
+    upper: float = 10.0
+    guess: float = 0.5
+
+    @property
+    def free(self) -> bool:
+        """Whether the duration is a decision variable."""
+        return self.duration is None
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits enforced at every collocation point and checked on the dense grid.
+
+    eta_lower, eta_upper (3,) [m, rad, rad]: the workspace box;
+    q_lower, q_upper (3,) [m]: actuator strokes (None: unlimited);
+    q_d_max (3,) [m/s], f_max (3,) [N], eta_d_max (3,) [m/s, rad/s], eta_ddd_max (3,)
+    [m/s^3, rad/s^3] (the jerk, the control; None: unlimited);
+    reach_margin: lower bound of the normalized root arguments [-] (0 is the edge
+    of the reachable set); singular_margin: lower bound of |det(J_q diag(1, 1/l3, 1/l3))|.
+    """
+
+    eta_lower: np.ndarray
+    eta_upper: np.ndarray
+    q_lower: np.ndarray | None = None
+    q_upper: np.ndarray | None = None
+    q_d_max: np.ndarray | None = None
+    f_max: np.ndarray | None = None
+    eta_d_max: np.ndarray | None = None
+    eta_ddd_max: np.ndarray | None = None
+    reach_margin: float = 0.05
+    singular_margin: float = 0.05
+
+
+@dataclass(frozen=True)
+class TranscriptionOptions:
+    """intervals: number of collocation intervals; degree: collocation points per
+    interval; scheme: 'radau' or 'legendre'; check_midpoints: enforce the force and
+    speed limits also halfway between collocation points; ipopt: options for IPOPT."""
+
+    intervals: int = 50
+    degree: int = 3
+    scheme: str = "radau"
+    check_midpoints: bool = False
+    ipopt: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class VerifyOptions:
+    """refine: dense-grid points per collocation point; limit_tol: relative slack on
+    every limit on the dense grid; force_tol: largest allowed difference between the
+    NLP's force polynomial and the model on the dense grid, relative to the peak force."""
+
+    refine: int = 10
+    limit_tol: float = 5e-3
+    force_tol: float = 1e-2
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A trajectory-optimization problem for one robot.
+
+    objective: weights of OBJECTIVE_TERMS (non-zero ones are summed, each divided
+    by its value on the initial guess so that weights are comparable);
+    force_weights (3,): the diagonal of W in force_l2; path: an optional geometric
+    path (pmplan.motion.path.GeometricPath) that eta must follow, eta = path(s);
+    compatibility: how the deformation objectives settle the over-constraint
+    ("energy", regular everywhere, or "paper", eqs. 42-43; see pmplan.analysis.reactions).
+    """
+
+    robot: Robot
+    start: BoundaryState
+    end: BoundaryState
+    horizon: Horizon
+    objective: dict[str, float]
+    limits: Limits
+    force_weights: np.ndarray = field(default_factory=lambda: np.ones(3))
+    transcription: TranscriptionOptions = field(default_factory=TranscriptionOptions)
+    verify: VerifyOptions = field(default_factory=VerifyOptions)
+    path: Any = None
+    gridpoints: int = 200
+    compatibility: str = "energy"
+    name: str = "problem"
+    source: str = "<memory>"

@@ -1,0 +1,336 @@
+"""Problem files (TOML): read and validate into an ``ocp.Problem``.
+
+The format, every key with its unit and default, is documented in
+``problems/README.md``. Unknown keys are errors; every error names the file,
+the key and the value (``ConfigError``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pmplan.errors import ConfigError, PoseError
+from pmplan.io.toml import read_toml
+from pmplan.model.presets import PRESETS, robot_file
+from pmplan.model.robot import Robot
+from pmplan.planning.problem import (
+    OBJECTIVE_TERMS,
+    BoundaryState,
+    Horizon,
+    Limits,
+    Problem,
+    TranscriptionOptions,
+    VerifyOptions,
+)
+
+_TOP = {"robot", "name", "description", "horizon", "start", "end", "objective", "limits",
+        "transcription", "ipopt", "verify", "path"}  # fmt: skip
+_SECTIONS = {
+    "horizon": {"duration", "lower", "upper", "guess"},
+    "start": {"eta", "eta_d", "eta_dd"},
+    "end": {"eta", "eta_d", "eta_dd"},
+    "objective": set(OBJECTIVE_TERMS) | {"force_weights", "compatibility"},
+    "limits": {
+        "eta_lower",
+        "eta_upper",
+        "q_lower",
+        "q_upper",
+        "q_d_max",
+        "f_max",
+        "eta_d_max",
+        "eta_ddd_max",
+        "reach_margin",
+        "singular_margin",
+    },  # fmt: skip
+    "transcription": {"intervals", "degree", "scheme", "check_midpoints"},
+    "verify": {"refine", "limit_tol", "force_tol"},
+    "path": {"waypoints", "trajectory", "gridpoints"},
+}
+
+
+class _Reader:
+    """Typed access to a parsed TOML table, raising ConfigError with file/key/value."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, key: str, value: Any, reason: str):
+        raise ConfigError(self.path, key, value, reason)
+
+    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, value, "expected a number")
+        if not math.isfinite(value):
+            self.fail(key, value, "expected a finite number")
+        if positive and value <= 0:
+            self.fail(key, value, "must be positive")
+        if nonneg and value < 0:
+            self.fail(key, value, "must be non-negative")
+        return float(value)
+
+    def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, value, "expected an integer")
+        if not lo <= value <= hi:
+            self.fail(key, value, f"must be between {lo} and {hi}")
+        return int(value)
+
+    def vec3(self, key: str, value: Any, positive: bool = False, scalar_ok: bool = False):
+        if scalar_ok and not isinstance(value, list):
+            x = self.number(key, value, positive=positive)
+            return np.full(3, x)
+        if not isinstance(value, list) or len(value) != 3:
+            self.fail(
+                key, value, "expected a list of 3 numbers" + (" or a number" if scalar_ok else "")
+            )
+        return np.array([self.number(key, v, positive=positive) for v in value])
+
+    def table(self, data: dict, name: str) -> dict:
+        raw = data.get(name, {})
+        if not isinstance(raw, dict):
+            self.fail(name, raw, "expected a table")
+        for key in raw:
+            if key not in _SECTIONS[name]:
+                known = ", ".join(sorted(_SECTIONS[name]))
+                self.fail(f"{name}.{key}", raw[key], f"unknown key (known: {known})")
+        return raw
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read, validate and build the Problem of a problem file (ConfigError if bad)."""
+    path = Path(path)
+    rd = _Reader(path)
+    data = read_toml(path, "problem")
+    for key in data:
+        if key not in _TOP:
+            rd.fail(key, data[key], f"unknown key (known: {', '.join(sorted(_TOP))})")
+
+    if "robot" not in data:
+        rd.fail(
+            "robot",
+            None,
+            "missing key: a preset name or the robot file, relative to the problem file",
+        )
+    if not isinstance(data["robot"], str):
+        rd.fail("robot", data["robot"], "expected a file name or a preset name (string)")
+    robot_path = robot_file(data["robot"], base=path.parent).resolve()
+    if not robot_path.is_file():
+        rd.fail(
+            "robot",
+            data["robot"],
+            f"no such robot file ({robot_path}) and no preset of that name ({', '.join(PRESETS)})",
+        )
+    robot = Robot.from_file(robot_path)
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            rd.fail(key, data[key], "expected a string")
+
+    horizon = _horizon(rd, rd.table(data, "horizon"))
+    limits = _limits(rd, rd.table(data, "limits"), robot)
+    objective_table = rd.table(data, "objective")
+    objective, weights = _objective(rd, objective_table, horizon)
+    compat = objective_table.get("compatibility", "energy")
+    if compat not in ("energy", "paper"):
+        rd.fail("objective.compatibility", compat, 'expected "energy" or "paper"')
+    transcription = _transcription(rd, rd.table(data, "transcription"), data.get("ipopt", {}))
+    verify = _verify(rd, rd.table(data, "verify"))
+    path_obj, gridpoints = _path(rd, rd.table(data, "path"), path)
+
+    start = _boundary(rd, rd.table(data, "start"), "start", robot, limits, path_obj, 0.0)
+    end = _boundary(rd, rd.table(data, "end"), "end", robot, limits, path_obj, 1.0)
+    if path_obj is not None and "time" in objective and not horizon.free:
+        rd.fail("horizon.duration", horizon.duration, 'a time objective needs duration = "free"')
+    if limits.f_max is not None:
+        for which, b in (("start", start), ("end", end)):
+            if not np.any(b.eta_d) and not np.any(b.eta_dd):
+                fs = robot.static_forces(b.eta)
+                if np.any(np.abs(fs) > limits.f_max):
+                    rd.fail(
+                        "limits.f_max",
+                        limits.f_max.tolist(),
+                        f"below the static force {np.round(fs, 2).tolist()} N that holds the "
+                        f"{which} pose at rest: no trajectory exists",
+                    )
+    if compat == "paper" and any(k.startswith("deformation") for k in objective):
+        from pmplan.analysis.reactions import deformation_point_function
+
+        fn = deformation_point_function(robot, "paper")
+        dets = [float(fn(b.eta, b.eta_d, b.eta_dd)[1]) for b in (start, end)]
+        if dets[0] * dets[1] <= 0:
+            rd.fail(
+                "objective.compatibility",
+                compat,
+                "the paper's compatibility conditions are singular between the start and "
+                f"end poses (their determinant goes from {dets[0]:.3g} to {dets[1]:.3g}): "
+                'no trajectory avoids the pole; use "energy"',
+            )
+    return Problem(
+        compatibility=compat,
+        robot=robot,
+        start=start,
+        end=end,
+        horizon=horizon,
+        objective=objective,
+        limits=limits,
+        force_weights=weights,
+        transcription=transcription,
+        verify=verify,
+        path=path_obj,
+        gridpoints=gridpoints,
+        name=data.get("name", path.stem),
+        source=str(path),
+    )
+
+
+def _horizon(rd: _Reader, t: dict) -> Horizon:
+    dur = t.get("duration", 0.5)
+    if dur == "free":
+        lower = rd.number("horizon.lower", t.get("lower", 0.01), positive=True)
+        upper = rd.number("horizon.upper", t.get("upper", 10.0), positive=True)
+        if not lower < upper:
+            rd.fail("horizon.upper", upper, f"must exceed horizon.lower = {lower}")
+        guess = rd.number("horizon.guess", t.get("guess", min(max(0.5, lower), upper)), True)
+        if not lower <= guess <= upper:
+            rd.fail("horizon.guess", guess, f"must lie in [{lower}, {upper}]")
+        return Horizon(duration=None, lower=lower, upper=upper, guess=guess)
+    if isinstance(dur, str):
+        rd.fail("horizon.duration", dur, 'expected a duration [s] or "free"')
+    for key in ("lower", "upper", "guess"):
+        if key in t:
+            rd.fail(f"horizon.{key}", t[key], 'only with duration = "free"')
+    return Horizon(duration=rd.number("horizon.duration", dur, positive=True))
+
+
+def _limits(rd: _Reader, t: dict, robot: Robot) -> Limits:
+    ws = robot.params.workspace
+    lo = rd.vec3("limits.eta_lower", t["eta_lower"]) if "eta_lower" in t else ws.lower
+    hi = rd.vec3("limits.eta_upper", t["eta_upper"]) if "eta_upper" in t else ws.upper
+    if not np.all(lo < hi):
+        rd.fail("limits.eta_upper", hi.tolist(), f"must exceed eta_lower = {lo.tolist()}")
+    q_lo = rd.vec3("limits.q_lower", t["q_lower"]) if "q_lower" in t else None
+    q_hi = rd.vec3("limits.q_upper", t["q_upper"]) if "q_upper" in t else None
+    if q_lo is not None and q_hi is not None and not np.all(q_lo < q_hi):
+        rd.fail("limits.q_upper", q_hi.tolist(), f"must exceed q_lower = {q_lo.tolist()}")
+
+    def opt3(key):
+        return rd.vec3(f"limits.{key}", t[key], positive=True, scalar_ok=True) if key in t else None
+
+    return Limits(
+        eta_lower=lo,
+        eta_upper=hi,
+        q_lower=q_lo,
+        q_upper=q_hi,
+        q_d_max=opt3("q_d_max"),
+        f_max=opt3("f_max"),
+        eta_d_max=opt3("eta_d_max"),
+        eta_ddd_max=opt3("eta_ddd_max"),
+        reach_margin=rd.number("limits.reach_margin", t.get("reach_margin", 0.05), nonneg=True),
+        singular_margin=rd.number(
+            "limits.singular_margin", t.get("singular_margin", 0.05), nonneg=True
+        ),
+    )
+
+
+def _objective(rd: _Reader, t: dict, horizon: Horizon):
+    weights = (
+        rd.vec3("objective.force_weights", t["force_weights"], positive=True)
+        if "force_weights" in t
+        else np.ones(3)
+    )
+    obj = {}
+    for key in OBJECTIVE_TERMS:
+        if key in t:
+            w = rd.number(f"objective.{key}", t[key], nonneg=True)
+            if w > 0:
+                obj[key] = w
+    if not obj:
+        rd.fail("objective", t, f"give a positive weight to one of: {', '.join(OBJECTIVE_TERMS)}")
+    if "time" in obj and not horizon.free:
+        rd.fail("objective.time", obj["time"], 'a time objective needs horizon.duration = "free"')
+    return obj, weights
+
+
+def _transcription(rd: _Reader, t: dict, ipopt: Any) -> TranscriptionOptions:
+    scheme = t.get("scheme", "radau")
+    if scheme not in ("radau", "legendre"):
+        rd.fail("transcription.scheme", scheme, 'expected "radau" or "legendre"')
+    if not isinstance(ipopt, dict):
+        rd.fail("ipopt", ipopt, "expected a table of IPOPT options")
+    for key, value in ipopt.items():
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
+            rd.fail(f"ipopt.{key}", value, "expected a number or a string")
+    mid = t.get("check_midpoints", False)
+    if not isinstance(mid, bool):
+        rd.fail("transcription.check_midpoints", mid, "expected true or false")
+    return TranscriptionOptions(
+        check_midpoints=mid,
+        intervals=rd.integer("transcription.intervals", t.get("intervals", 50), 2, 2000),
+        degree=rd.integer("transcription.degree", t.get("degree", 3), 1, 9),
+        scheme=scheme,
+        ipopt=dict(ipopt),
+    )
+
+
+def _verify(rd: _Reader, t: dict) -> VerifyOptions:
+    return VerifyOptions(
+        refine=rd.integer("verify.refine", t.get("refine", 10), 1, 100),
+        limit_tol=rd.number("verify.limit_tol", t.get("limit_tol", 5e-3), nonneg=True),
+        force_tol=rd.number("verify.force_tol", t.get("force_tol", 1e-2), nonneg=True),
+    )
+
+
+def _path(rd: _Reader, t: dict, problem_path: Path):
+    if not t:
+        return None, 200
+    gridpoints = rd.integer("path.gridpoints", t.get("gridpoints", 200), 2, 100000)
+    has_w, has_t = "waypoints" in t, "trajectory" in t
+    if has_w == has_t:
+        rd.fail("path", sorted(t), "give exactly one of path.waypoints or path.trajectory")
+    from pmplan.motion.path import GeometricPath  # no toppra: the geometric path only
+
+    if has_w:
+        wp = t["waypoints"]
+        if not isinstance(wp, list) or len(wp) < 2:
+            rd.fail("path.waypoints", wp, "expected a list of at least 2 poses [z, theta, phi]")
+        pts = np.array([rd.vec3(f"path.waypoints[{i}]", p) for i, p in enumerate(wp)])
+        return GeometricPath.from_waypoints(pts), gridpoints
+    if not isinstance(t["trajectory"], str):
+        rd.fail("path.trajectory", t["trajectory"], "expected a file name (string)")
+    from pmplan.io.csvfile import read_trajectory
+
+    traj = read_trajectory((problem_path.parent / t["trajectory"]).resolve())
+    return GeometricPath.from_trajectory(traj), gridpoints
+
+
+def _boundary(rd, t: dict, which: str, robot: Robot, limits: Limits, path_obj, s: float):
+    if "eta" not in t:
+        if path_obj is None:
+            rd.fail(f"{which}.eta", None, "missing key: the pose (z [m], theta [rad], phi [rad])")
+        eta = np.asarray(path_obj.eta(np.array([s]))[0], float)
+    else:
+        eta = rd.vec3(f"{which}.eta", t["eta"])
+        if path_obj is not None:
+            on = np.asarray(path_obj.eta(np.array([s]))[0], float)
+            if not np.allclose(eta, on, atol=1e-9):
+                rd.fail(
+                    f"{which}.eta", eta.tolist(), f"differs from the path's {which} {on.tolist()}"
+                )
+    eta_d = rd.vec3(f"{which}.eta_d", t["eta_d"]) if "eta_d" in t else np.zeros(3)
+    eta_dd = rd.vec3(f"{which}.eta_dd", t["eta_dd"]) if "eta_dd" in t else np.zeros(3)
+    if path_obj is not None and (np.any(eta_d) or np.any(eta_dd)):
+        rd.fail(f"{which}.eta_d", eta_d.tolist(), "a path problem starts and ends at rest")
+    if np.any(eta < limits.eta_lower - 1e-12) or np.any(eta > limits.eta_upper + 1e-12):
+        rd.fail(
+            f"{which}.eta",
+            eta.tolist(),
+            f"outside the workspace box [{limits.eta_lower.tolist()}, {limits.eta_upper.tolist()}]",
+        )
+    try:
+        robot.check_poses(eta)
+    except PoseError as exc:
+        rd.fail(f"{which}.eta", eta.tolist(), exc.reason)
+    return BoundaryState(eta=eta, eta_d=eta_d, eta_dd=eta_dd)

@@ -1,0 +1,214 @@
+"""The package as users get it: public names, lazy heavy imports, the import contract, and a
+non-editable install of the built wheel running every subcommand from outside the checkout."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import venv
+from importlib.metadata import version
+from pathlib import Path
+
+import pytest
+
+import pmplan
+from pmplan.cli.app import COMMANDS
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+#: Seconds one subcommand of the installed wheel may take.
+COMMAND_TIMEOUT = 300
+
+#: What a user needs to build a Problem in code, solve, retime, read and write trajectories.
+REQUIRED_NAMES = (
+    "Robot",
+    "Pose",
+    "Problem",
+    "BoundaryState",
+    "Horizon",
+    "Limits",
+    "TranscriptionOptions",
+    "VerifyOptions",
+    "load_problem",
+    "solve",
+    "Result",
+    "Verification",
+    "retime",
+    "RetimeLimits",
+    "RetimeResult",
+    "GeometricPath",
+    "Trajectory",
+    "read_trajectory",
+    "write_csv",
+    "quintic",
+    "paper_trajectory",
+    "joint_reactions",
+    "deformation",
+    "dme_indices",
+    "dme_map",
+    "ConfigError",
+    "SolveError",
+    "__version__",
+)
+
+
+def test_public_names_resolve():
+    missing = [n for n in REQUIRED_NAMES if n not in pmplan.__all__]
+    assert not missing, f"not exported from pmplan: {missing}"
+    unresolved = [n for n in pmplan.__all__ if getattr(pmplan, n, None) is None]
+    assert not unresolved, f"in pmplan.__all__ but not importable: {unresolved}"
+
+
+def test_heavy_dependencies_load_on_first_use():
+    code = (
+        "import sys, pmplan\n"
+        "heavy = ('toppra', 'exudyn', 'matplotlib')\n"
+        "print(sorted(m for m in heavy if m in sys.modules))\n"
+        "pmplan.RetimeLimits\n"
+        "print('toppra' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    loaded, toppra_after = out.stdout.split("\n")[:2]
+    assert loaded == "[]", f"import pmplan loaded {loaded}"
+    assert toppra_after == "True", "pmplan.RetimeLimits did not load the retiming bridge"
+
+
+def test_version_option(capsys):
+    with pytest.raises(SystemExit) as exc:
+        pmplan.cli.main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"pmplan {version('pmplan')}"
+    assert pmplan.__version__ == version("pmplan")
+
+
+def _lint_imports(cwd: Path, pythonpath: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(pythonpath))
+    return subprocess.run(
+        [str(BIN / "lint-imports")], capture_output=True, text=True, cwd=cwd, env=env
+    )
+
+
+def test_import_contract_holds_and_catches_a_violation(tmp_path):
+    kept = _lint_imports(ROOT, ROOT / "src")
+    assert kept.returncode == 0, kept.stdout[-2000:]
+    # The same contract on a copy where the model imports the planner must break.
+    shutil.copytree(ROOT / "src" / "pmplan", tmp_path / "src" / "pmplan")
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    victim = tmp_path / "src" / "pmplan" / "model" / "kinematics.py"
+    victim.write_text(victim.read_text() + "\nimport pmplan.planning.planner  # noqa\n")
+    broken = _lint_imports(tmp_path, tmp_path / "src")
+    assert broken.returncode != 0, "lint-imports accepted model -> planning"
+    assert "pmplan.model.kinematics -> pmplan.planning.planner" in broken.stdout
+
+
+def _build_wheel(tmp_path: Path) -> Path:
+    """The wheel built from the tracked sources only (no stale build/ directory)."""
+    src = tmp_path / "checkout"
+    files = subprocess.run(
+        ["git", "ls-files", "src", "pyproject.toml", "README.md"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=True,
+    ).stdout.split()
+    for f in files:
+        if (ROOT / f).is_file():
+            (src / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(ROOT / f, src / f)
+    dist = tmp_path / "dist"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", str(src), "-w", str(dist)],
+        check=True,
+        capture_output=True,
+    )
+    (wheel,) = dist.glob("pmplan-*.whl")
+    return wheel
+
+
+def _command_cases(work: Path) -> dict[str, list[str]]:
+    """One quick run of every subcommand on the presets, from a directory outside the checkout."""
+    solve_file = work / "min_peak.toml"
+    solve_file.write_text(
+        (ROOT / "problems" / "paper_min_peak_force.toml")
+        .read_text()
+        .replace("intervals = 20", "intervals = 8")
+    )
+    retime_file = work / "path.toml"
+    retime_file.write_text((ROOT / "problems" / "paper_path_time_optimal.toml").read_text())
+    return {
+        "solve": ["solve", str(solve_file), "--out", "out/solve", "--quiet"],
+        "forces": ["forces", "--robot", "paper", "--samples", "51", "--out", "out/forces"],
+        "reactions": ["reactions", "--robot", "physical", "--samples", "51", "--out", "out/r"],
+        "dme": [
+            "dme",
+            "--robot",
+            "paper",
+            "--nz",
+            "5",
+            "--ntheta",
+            "5",
+            "--nphi",
+            "5",
+            "--out",
+            "out/dme",
+        ],  # fmt: skip
+        "retime": ["retime", str(retime_file), "--gridpoints", "50", "--out", "out/retime"],
+        "crosscheck": ["crosscheck", "--robot", "paper", "--out", "out/crosscheck"],
+    }
+
+
+def _run_installed(python: Path, work: Path, env: dict[str, str]) -> None:
+    where = subprocess.run(
+        [str(python), "-c", "import pmplan; print(pmplan.__file__)"],
+        capture_output=True,
+        text=True,
+        cwd=work,
+        env=env,
+    )
+    assert where.returncode == 0, where.stderr
+    assert not where.stdout.strip().startswith(str(ROOT)), f"imported the checkout: {where.stdout}"
+    cases = _command_cases(work)
+    unchecked = set(COMMANDS) ^ set(cases)
+    assert not unchecked, f"subcommands without an install check: {unchecked}"
+    for name, args in cases.items():
+        out = subprocess.run(
+            [str(python), "-m", "pmplan", *args],
+            capture_output=True,
+            text=True,
+            cwd=work,
+            env=env,
+            timeout=COMMAND_TIMEOUT,
+        )
+        assert out.returncode == 0, f"pmplan {name} from the installed wheel: {out.stderr[-1500:]}"
+    assert (work / "out" / "solve" / "summary.json").is_file()
+
+
+def test_installed_wheel_runs_every_subcommand(tmp_path):
+    """The wheel installed (without its dependencies, which this venv has) into a directory of
+    its own, imported from there, each subcommand run on the presets from outside the checkout."""
+    wheel = _build_wheel(tmp_path)
+    site = tmp_path / "site"
+    pip = [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site)]
+    subprocess.run([*pip, str(wheel)], check=True, capture_output=True)
+    work = tmp_path / "work"
+    work.mkdir()
+    env = dict(os.environ, PYTHONPATH=str(site), MPLBACKEND="Agg")
+    _run_installed(Path(sys.executable), work, env)
+
+
+@pytest.mark.slow
+def test_fresh_venv_with_the_wheel_runs_every_subcommand(tmp_path):
+    """A fresh venv, `pip install pmplan-*.whl` with its dependencies from the registry."""
+    wheel = _build_wheel(tmp_path)
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, with_pip=True)
+    python = env_dir / "bin" / "python"
+    subprocess.run([str(python), "-m", "pip", "install", "-q", str(wheel)], check=True)
+    work = tmp_path / "work"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    env["MPLBACKEND"] = "Agg"
+    _run_installed(python, work, env)

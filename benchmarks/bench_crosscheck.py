@@ -26,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-import pmplan.crosscheck.engine as cc  # noqa: E402
+import pmplan.crosscheck as cc  # noqa: E402
 from pmplan import Robot  # noqa: E402
 from pmplan.motion.trajectory import paper_trajectory  # noqa: E402
 
@@ -109,7 +109,7 @@ def main() -> None:
     reps = 3 if args.quick else 5
     t_engine, t_model = [], []
     s = cc.EngineSettings()
-    n = cc._n_steps(cc.Motion(traj), s.step) + 1
+    n = cc.step_count(float(traj.t[-1] - traj.t[0]), s.step) + 1
     tt = np.linspace(0, 0.5, n)
     grid = paper_trajectory(n)
     for _ in range(reps):

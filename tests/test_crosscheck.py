@@ -24,7 +24,7 @@ from pmplan.motion.trajectory import PAPER_END, PAPER_START, paper_trajectory, q
 
 pytest.importorskip("exudyn")
 
-import pmplan.crosscheck.engine as cc  # noqa: E402
+import pmplan.crosscheck as cc  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESETS = ("paper", "physical")
@@ -71,13 +71,16 @@ def inverse(robots):
 
 # --------------------------------------------------------------------- model
 def test_pmplan_imports_without_exudyn():
+    """Every module of pmplan.crosscheck imports without exudyn; using the engine names it."""
     code = (
-        "import sys; sys.modules['exudyn'] = None\n"
-        "import pmplan, pmplan.cli, pmplan.crosscheck, pmplan.crosscheck.engine\n"
+        "import sys, importlib, pkgutil; sys.modules['exudyn'] = None\n"
+        "import pmplan, pmplan.cli, pmplan.crosscheck\n"
+        "for m in pkgutil.iter_modules(pmplan.crosscheck.__path__):\n"
+        "    importlib.import_module('pmplan.crosscheck.' + m.name)\n"
         "pmplan.cli.build_parser()\n"
         "assert not pmplan.crosscheck.exudyn_available()\n"
         "try:\n"
-        "    pmplan.crosscheck.engine._exudyn()\n"
+        "    pmplan.crosscheck.backend.load_exudyn()\n"
         "except pmplan.crosscheck.CrosscheckError as e:\n"
         "    print('ok', e)\n"
     )
@@ -121,7 +124,7 @@ def test_initial_pose_closes_every_joint(robots, preset):
     rng = np.random.default_rng(11)
     for eta in rng.uniform(ws.lower, ws.upper, (4, 3)):
         traj = quintic(np.array([0.0, 1.0]), eta, eta, 1.0)
-        model = cc._build(robots[preset], cc.Motion(traj))
+        model = cc.build_engine_model(robots[preset], cc.Motion(traj))
         model.mbs.Assemble()
         for name, (m0, m1) in model.joint_markers.items():
             p0, p1 = (
@@ -130,6 +133,49 @@ def test_initial_pose_closes_every_joint(robots, preset):
             )
             gap = np.abs(p0 - p1).max()
             assert gap < 1e-12, f"{preset} eta={eta}: joint {name} open by {gap:.3g} m"
+
+
+#: The engine's initial slider rates against J_q eta_d [m/s]: the initial body velocities
+#: are one-sided differences of the poses at t0 (step 1e-6 of the duration), 1.3e-7 here.
+SLIDER_RATE_TOL = 1e-6
+
+
+def test_force_law_reads_the_slider_state(robots, preset):
+    """A ForceLaw gets the model and can read its slider state (for feedback): in the
+    initial configuration of a motion that starts moving, that state is pmplan's q(eta)
+    and q_d = J_q eta_d, and the law's f_i loads slider i along its rail."""
+    robot = robots[preset]
+    traj = quintic(np.linspace(0.1, 0.45, 141), PAPER_START, PAPER_END, 0.5)
+    f_law = np.array([11.0, -7.0, 5.0])
+    seen = []
+
+    def law(t: float, model: cc.EngineModel) -> np.ndarray:
+        seen.append(model.slider_state())
+        return f_law
+
+    model = cc.build_engine_model(robot, cc.Motion(traj), forces=law)
+    assert model.drives == [], "a ForceLaw frees the sliders: no drives"
+    model.mbs.Assemble()
+    q_ik = np.asarray(robot.fn.ik(traj.eta[0])[0]).ravel()
+    q_d_map = np.asarray(robot.fn.maps(traj.eta[0], traj.eta_d[0])[1]) @ traj.eta_d[0]
+    assert np.abs(q_d_map).min() > 1e-3, f"{preset}: the motion must start moving: {q_d_map}"
+    mbs = model.mbs
+    loads = {
+        int(mbs.GetLoad(k)["markerNumber"]): k
+        for k in range(mbs.systemData.NumberOfLoads())
+        if mbs.GetLoad(k)["loadType"] == "Coordinate"
+    }
+    rails = [int(m) for m in model.rail_markers]
+    assert sorted(loads) == sorted(rails), f"{preset}: loads on markers {sorted(loads)}"
+    for i, marker in enumerate(rails):
+        value = mbs.GetLoadValues(loads[marker])  # calls the law
+        assert value == f_law[i], f"{preset}: slider {i + 1} loaded with {value} N"
+    assert len(seen) == 3, f"{preset}: the law was called {len(seen)} times"
+    for q, q_d in [*seen, model.slider_state()]:
+        np.testing.assert_allclose(q, q_ik, rtol=0, atol=1e-12, err_msg=f"{preset}: q at t0")
+        np.testing.assert_allclose(
+            q_d, q_d_map, rtol=0, atol=SLIDER_RATE_TOL, err_msg=f"{preset}: q_d at t0"
+        )
 
 
 # ---------------------------------------------------------- inverse dynamics

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from pmplan.cli.common import add_robot_argument, robot_path, trajectory_from_args
@@ -9,11 +12,15 @@ from pmplan.io.csvfile import write_csv
 from pmplan.io.output import atomic_output_dir, write_json
 from pmplan.model.robot import Robot
 
+if TYPE_CHECKING:
+    from pmplan.crosscheck import ForwardResult, InverseResult
+
 #: Samples of (49) when no trajectory is given (the engine's grid is set by --step).
 PAPER_SAMPLES = 401
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``crosscheck`` subcommand to the subparsers sub."""
     p = sub.add_parser(
         "crosscheck",
         help="actuator forces of pmplan and of the Exudyn multibody engine, side by side",
@@ -47,8 +54,9 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    import pmplan.crosscheck.engine as cc
+def run(args: argparse.Namespace) -> int:
+    """Run ``pmplan crosscheck``: write crosscheck.csv, .png and summary.json; 0 on success."""
+    import pmplan.crosscheck as cc
     from pmplan.errors import ConfigError
 
     if not args.step > 0:
@@ -67,33 +75,14 @@ def run(args) -> int:
 
     from pmplan.plotting import plot_crosscheck, save_figure
 
-    cols = {"t": res.t}
+    cols: dict[str, np.ndarray] = {"t": res.t}
     for i in range(3):
         cols[f"f{i + 1}"] = res.f_model[:, i]
     for i in range(3):
         cols[f"f{i + 1}_engine"] = res.f_engine[:, i]
+    summary = _summary(robot, label, res, fwd, genalpha=args.method == "genalpha")
     diff = res.max_abs_diff
-    k, i = np.unravel_index(np.argmax(np.abs(res.f_engine - res.f_model)), res.f_model.shape)
-    summary = {
-        "robot": robot.params.source,
-        "trajectory": label,
-        "engine": "exudyn",
-        "step_s": res.settings.step,
-        "method": res.settings.method,
-        "spectral_radius": res.settings.spectral_radius if args.method == "genalpha" else None,
-        "n_steps": res.n_steps,
-        "peak_abs_force_N": res.peak,
-        "max_abs_diff_N": diff,
-        "rel_max_diff": res.rel_max_diff,
-        "worst_at": {"t_s": float(res.t[k]), "actuator": int(i) + 1},
-        "platform_tracking_max_abs": np.abs(res.eta_engine - res.eta_plan).max(axis=0),
-    }
-    if fwd is not None:
-        summary["forward"] = {
-            "step_s": fwd.settings.step,
-            "max_position_error_m": fwd.max_pos_error,
-            "max_rotation_error_rad": fwd.max_ang_error,
-        }
+    k, worst = _worst(res)
     with atomic_output_dir(args.out, args.force) as tmp:
         write_csv(tmp / "crosscheck.csv", cols)
         write_json(tmp / "summary.json", summary)
@@ -106,7 +95,7 @@ def run(args) -> int:
         save_figure(fig, tmp / "crosscheck.png")
     print(
         f"largest difference |f_engine - f|: {diff.max():.4g} N at t = {res.t[k]:.4f} s "
-        f"(f{i + 1}) = {res.rel_max_diff:.3e} of the peak {res.peak:.2f} N"
+        f"(f{worst + 1}) = {res.rel_max_diff:.3e} of the peak {res.peak:.2f} N"
     )
     print(f"per actuator [N]: f1 {diff[0]:.3g}, f2 {diff[1]:.3g}, f3 {diff[2]:.3g}")
     if fwd is not None:
@@ -117,3 +106,38 @@ def run(args) -> int:
         )
     print(f"wrote {args.out}/crosscheck.csv, crosscheck.png, summary.json")
     return 0
+
+
+def _summary(
+    robot: Robot, label: str, res: InverseResult, fwd: ForwardResult | None, genalpha: bool
+) -> dict[str, Any]:
+    """summary.json: settings, peak force and differences [N], worst sample, forward check."""
+    k, worst = _worst(res)
+    summary: dict[str, Any] = {
+        "robot": robot.params.source,
+        "trajectory": label,
+        "engine": "exudyn",
+        "step_s": res.settings.step,
+        "method": res.settings.method,
+        "spectral_radius": res.settings.spectral_radius if genalpha else None,
+        "n_steps": res.n_steps,
+        "peak_abs_force_N": res.peak,
+        "max_abs_diff_N": res.max_abs_diff,
+        "rel_max_diff": res.rel_max_diff,
+        "worst_at": {"t_s": float(res.t[k]), "actuator": worst + 1},
+        "platform_tracking_max_abs": np.abs(res.eta_engine - res.eta_plan).max(axis=0),
+    }
+    if fwd is not None:
+        summary["forward"] = {
+            "step_s": fwd.settings.step,
+            "max_position_error_m": fwd.max_pos_error,
+            "max_rotation_error_rad": fwd.max_ang_error,
+        }
+    return summary
+
+
+def _worst(res: InverseResult) -> tuple[int, int]:
+    """(sample, actuator) indices of the largest |f_engine - f_model|."""
+    err = np.abs(res.f_engine - res.f_model)
+    k, i = np.unravel_index(np.argmax(err), err.shape)
+    return int(k), int(i)

@@ -1,4 +1,4 @@
-"""Benchmark of the time-optimal retiming (pmplan.retiming.retime) on the paper's path at 300 N.
+"""Benchmark of the time-optimal retiming (pmplan.retiming) on the paper's path at 300 N.
 
 Retiming time for 100 and 1,000 gridpoints and the share spent in the model,
 three ways side by side in one run:
@@ -23,7 +23,7 @@ from pmplan import Robot
 from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.motion.path import GeometricPath
 from pmplan.motion.trajectory import PAPER_END, PAPER_START
-from pmplan.retiming.retime import retime
+from pmplan.retiming import retime
 
 ROOT = Path(__file__).resolve().parents[1]
 F_MAX = 300.0

@@ -1,4 +1,4 @@
-"""Time-optimal retiming (pmplan.retiming.retime, TOPP-RA) against independent references.
+"""Time-optimal retiming (pmplan.retiming, TOPP-RA) against independent references.
 
 - the path coefficients a, b, c against the independent Lagrange formulation
   (pmplan.model.lagrange) of the inverse dynamics;
@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import csv
 import json
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -32,7 +34,7 @@ from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.model.presets import preset_path
 from pmplan.motion.path import GeometricPath
 from pmplan.motion.trajectory import PAPER_END, PAPER_START, paper_trajectory
-from pmplan.retiming.retime import RetimeLimits, path_coefficients, retime
+from pmplan.retiming import RetimeLimits, path_coefficients, retime
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "paper_path_time_optimal.toml"
@@ -80,6 +82,25 @@ def curve() -> GeometricPath:
 @pytest.fixture(scope="module")
 def paper_result(robot, line):
     return retime(robot, line, RetimeLimits(f_max=F_MAX), gridpoints=200)
+
+
+def test_only_the_bridge_imports_toppra():
+    """pmplan, its CLI and every retiming module but the bridge import without toppra
+    (RetimeLimits too); the bridge does import it, so the check can fail."""
+    code = (
+        "import sys\n"
+        "import pmplan, pmplan.cli, pmplan.retiming\n"
+        "import pmplan.retiming.limits, pmplan.retiming.coefficients\n"
+        "import pmplan.retiming.verify, pmplan.retiming.retime\n"
+        "pmplan.cli.build_parser()\n"
+        "pmplan.retiming.RetimeLimits(f_max=300.0, q_d_max=1.0)\n"
+        "before = 'toppra' in sys.modules\n"
+        "import pmplan.retiming.bridge\n"
+        "print(before, 'toppra' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "True"], f"toppra loaded (before, after): {out.stdout}"
 
 
 def test_path_coefficients_match_the_lagrange_inverse_dynamics(robot, curve):

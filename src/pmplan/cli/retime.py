@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,6 +13,9 @@ from pmplan.io.csvfile import write_csv
 from pmplan.io.output import atomic_output_dir, write_json
 from pmplan.planning.problem_file import load_problem
 
+if TYPE_CHECKING:
+    from pmplan.retiming import RetimeResult
+
 #: Columns of trajectory.csv: those of ``pmplan solve``.
 TRAJECTORY_COLUMNS = (
     "t", "z", "theta", "phi", "z_d", "theta_d", "phi_d", "z_dd", "theta_dd", "phi_dd",
@@ -18,7 +23,8 @@ TRAJECTORY_COLUMNS = (
 )  # fmt: skip
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``retime`` subcommand to the subparsers sub."""
     p = sub.add_parser(
         "retime", help="time-optimal motion along a problem's [path] under its [limits] (TOPP-RA)"
     )
@@ -37,9 +43,11 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
+    """Run ``pmplan retime``: trajectory.csv, retiming.csv, active.txt, summary.json,
+    retime.png in the output directory; 0 on success."""
     from pmplan.plotting import save_figure
-    from pmplan.retiming.retime import retime
+    from pmplan.retiming import retime
 
     from ..plotting.retime import plot_retime
 
@@ -52,7 +60,12 @@ def run(args) -> int:
     result = retime(problem.robot, problem.path, problem.limits, gridpoints, samples=args.samples)
     out = Path(args.out) if args.out else Path("results") / "retime" / problem.name
     cols = result.trajectory.columns()
-    retiming = {"t": cols["t"], "s": cols["s"], "s_d": cols["s_d"], "s_dd": cols["s_dd"]}
+    retiming: dict[str, np.ndarray] = {
+        "t": cols["t"],
+        "s": cols["s"],
+        "s_d": cols["s_d"],
+        "s_dd": cols["s_dd"],
+    }
     for j, name in enumerate(result.limit_names):
         retiming[f"usage_{name}"] = result.usage[:, j]
     summary = result.summary()
@@ -75,7 +88,7 @@ def run(args) -> int:
     return 0
 
 
-def _active_table(result) -> str:
+def _active_table(result: RetimeResult) -> str:
     """Text table: the spans of time [s] over which each limit is the active one."""
     t = result.trajectory.t
     act = result.active

@@ -13,7 +13,7 @@ are extended (no clamping), so the expression stays smooth there.
 Units: eta [m, rad, rad]; s is dimensionless, so eta_s is in [m, rad, rad] per
 unit s and eta_ss likewise.
 
-This module knows nothing of toppra or of the robot: ``pmplan.retiming.retime`` bridges.
+This module knows nothing of toppra or of the robot: ``pmplan.retiming.bridge`` bridges.
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ def _active_spans(t: np.ndarray, active: np.ndarray):
 
 
 def plot_retime(result, title: str = ""):
-    """Figure of a RetimeResult (pmplan.retiming.retime): 3 panels.
+    """Figure of a RetimeResult (pmplan.retiming): 3 panels.
 
     1. forces f (n, 3) [N] against t [s] with the +-f_max lines;
     2. usage |value| / limit of every limit against t, the active limit's span

@@ -14,7 +14,7 @@ CELLS = [
 
 Along a fixed path eta(s), s in [0, 1], the fastest rest-to-rest motion that keeps the
 actuator forces |f_i| <= f_max (and optionally the actuator speeds |q_d_i| and eta_d)
-within limits. `pmplan.retiming.retime` writes f = a(s) s_dd + b(s) s_d^2 + c(s) from the model
+within limits. `pmplan.retiming` writes f = a(s) s_dd + b(s) s_d^2 + c(s) from the model
 (evaluated for all gridpoints in one CasADi call) and hands it to toppra as a
 second-order constraint; the result is re-checked on a dense time grid by the model.""",
     ),
@@ -30,7 +30,7 @@ from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.motion.path import GeometricPath
 from pmplan.plotting import plot_forces
 from pmplan.plotting.retime import plot_retime
-from pmplan.retiming.retime import retime
+from pmplan.retiming import retime
 from pmplan.motion.trajectory import PAPER_END, PAPER_START, paper_trajectory
 
 %matplotlib inline

@@ -11,7 +11,6 @@ import nbclient
 import nbformat
 import pytest
 
-
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOK_FILES = sorted(NOTEBOOKS.glob("*.ipynb"))
 #: Seconds allowed per cell.

@@ -66,14 +66,14 @@ def test_heavy_dependencies_load_on_first_use():
         "import sys, pmplan\n"
         "heavy = ('toppra', 'exudyn', 'matplotlib')\n"
         "print(sorted(m for m in heavy if m in sys.modules))\n"
-        "pmplan.RetimeLimits\n"
+        "import pmplan.retiming.bridge\n"
         "print('toppra' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     loaded, toppra_after = out.stdout.split("\n")[:2]
     assert loaded == "[]", f"import pmplan loaded {loaded}"
-    assert toppra_after == "True", "pmplan.RetimeLimits did not load the retiming bridge"
+    assert toppra_after == "True", "the retiming bridge did not load toppra (is the check blind?)"
 
 
 def test_version_option(capsys):

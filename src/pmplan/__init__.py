@@ -8,15 +8,13 @@
 The packages, bottom up (imports run one way, checked by ``lint-imports``):
 ``motion`` and ``io`` (motions in eta, file formats), ``model``, ``analysis``;
 then ``planning``, ``retiming``, ``crosscheck`` side by side; then ``plotting`` and
-``cli``. toppra (``retime``, ``RetimeLimits``, ``RetimeResult``) and exudyn
-(``crosscheck``) are imported only when first used.
+``cli``. toppra and exudyn are imported only when a retiming or a cross-check
+first runs; matplotlib only by ``pmplan.plotting``.
 """
 
 from __future__ import annotations
 
-import importlib
 from importlib.metadata import PackageNotFoundError, version
-from typing import TYPE_CHECKING, Any
 
 from pmplan.analysis import (
     Deformation,
@@ -58,30 +56,12 @@ from pmplan.planning import (
     load_problem,
     solve,
 )
-
-if TYPE_CHECKING:
-    from pmplan.retiming import RetimeLimits, RetimeResult, retime
+from pmplan.retiming import RetimeLimits, RetimeResult, retime
 
 try:
     __version__ = version("pmplan")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
-
-#: Names imported on first use (they load toppra): name -> module.
-_LAZY = {
-    "retime": "pmplan.retiming",
-    "RetimeLimits": "pmplan.retiming",
-    "RetimeResult": "pmplan.retiming",
-    "crosscheck": "pmplan.crosscheck",
-}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        module = importlib.import_module(_LAZY[name])
-        return module if name == "crosscheck" else getattr(module, name)
-    raise AttributeError(f"module 'pmplan' has no attribute {name!r}")
-
 
 __all__ = [
     "BODY_NAMES",

@@ -17,14 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import pmplan
+import pmplan.crosscheck as cc
 from pmplan import Robot
 from pmplan.io.csvfile import read_csv
 from pmplan.model.presets import preset_path
 from pmplan.motion.trajectory import PAPER_END, PAPER_START, paper_trajectory, quintic
-
-pytest.importorskip("exudyn")
-
-import pmplan.crosscheck as cc  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESETS = ("paper", "physical")
@@ -119,7 +117,8 @@ def test_initial_pose_closes_every_joint(robots, preset):
     """The joint centres, placed on each body from the robot file's parameters (link
     lengths, mass-centre distances, l1, l2), coincide in the initial pose built from
     pmplan's inverse kinematics: the engine's geometry is the robot file's."""
-    exu = pytest.importorskip("exudyn")
+    import exudyn as exu
+
     ws = robots[preset].params.workspace
     rng = np.random.default_rng(11)
     for eta in rng.uniform(ws.lower, ws.upper, (4, 3)):
@@ -334,26 +333,12 @@ MIN_FORCE_STEP = 6.25e-4
 MIN_FORCE_TRACKING_TOL = 1e-4
 
 
-def _planner_api():
-    import pmplan
-
-    if hasattr(pmplan, "load_problem") and hasattr(pmplan, "solve"):
-        return pmplan.load_problem, pmplan.solve
-    try:  # before the lead exports them
-        from pmplan.planning.planner import solve
-        from pmplan.planning.problem_file import load_problem
-    except ImportError:
-        pytest.skip("planner not available yet (pmplan.load_problem / pmplan.solve)")
-    return load_problem, solve
-
-
 @pytest.fixture(scope="module")
 def min_force_trajectory():
     """The dense-grid solution of problems/paper_min_force.toml (solved once, ~20 s)."""
-    load_problem, solve = _planner_api()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = solve(load_problem(MIN_FORCE))
+        result = pmplan.solve(pmplan.load_problem(MIN_FORCE))
     return result.trajectory
 
 

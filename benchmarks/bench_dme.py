@@ -24,7 +24,8 @@ import numpy as np
 
 from pmplan import Robot
 from pmplan.analysis import dme
-from pmplan.analysis.dme import _build, _stacked
+from pmplan.analysis.dme.batch import _stacked
+from pmplan.analysis.dme.ellipsoids import _build
 
 
 def median_time(fun, repeat: int) -> float:

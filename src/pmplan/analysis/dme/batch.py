@@ -1,0 +1,199 @@
+"""Batched DME indices over many poses, never raising for a bad pose.
+
+``evaluate_points`` runs ``dme_indices`` (pmplan.analysis.dme.ellipsoids) with its outputs
+stacked in one column, mapped over chunks of poses through CasADi's I/O buffers, compiled
+by CasADi's JIT for large batches; it classifies every pose by a status code (STATUS_*).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import warnings
+import weakref
+from collections.abc import Callable
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike
+
+from pmplan.analysis.dme.ellipsoids import W_SINGULAR, dme_functions
+from pmplan.model.robot import SINGULAR_RCOND, Robot
+
+__all__ = [
+    "JIT_MIN_POINTS",
+    "ROOT_SINGULAR_FRACTION",
+    "STATUS_BEYOND_SINGULARITY",
+    "STATUS_NAMES",
+    "STATUS_OK",
+    "STATUS_SINGULAR",
+    "STATUS_UNREACHABLE",
+    "evaluate_points",
+]
+
+#: Grid point status codes of a DmeMap.
+STATUS_OK = 0
+STATUS_UNREACHABLE = 1
+STATUS_SINGULAR = 2
+#: det J_q has the other sign than at the reference pose (the workspace centre): the
+#: point is separated from it by a parallel singularity (det J_q = 0): every path to it
+#: crosses one, where the actuators lose control of the platform.
+STATUS_BEYOND_SINGULARITY = 3
+STATUS_NAMES = {
+    STATUS_OK: "ok",
+    STATUS_UNREACHABLE: "unreachable",
+    STATUS_SINGULAR: "singular",
+    STATUS_BEYOND_SINGULARITY: "beyond_singularity",
+}
+
+#: A root argument below this fraction of l3^2 (l4^2) counts as singular (as Robot.check_poses).
+ROOT_SINGULAR_FRACTION = 1e-10
+#: Batches of at least this many poses are evaluated by the JIT-compiled Function.
+JIT_MIN_POINTS = 20000
+
+#: Rows of the stacked output of the batch Function: w_T, w_R, sigma_T (3), sigma_R (2),
+#: root_args (3), rcond_Jq, det_Jq, w_R_proj, sigma_R_proj (2).
+_STACK = 15
+
+#: A mapped Function, its I/O buffer and the buffer's trigger (evaluates in place).
+_Mapped = tuple[ca.Function, ca.FunctionBuffer, Callable[[], Any]]
+
+#: Per robot: the stacked Functions (key: jit) and the mapped ones (key: n, workers, jit).
+_STACKED: weakref.WeakKeyDictionary[Robot, dict[bool, ca.Function]] = weakref.WeakKeyDictionary()
+_MAPPED: weakref.WeakKeyDictionary[Robot, dict[tuple[int, int, bool], _Mapped]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def _stacked(robot: Robot, jit: bool) -> ca.Function:
+    """dme_indices with its outputs stacked in one (15,) column, optionally compiled to
+    machine code by CasADi's JIT (the system C compiler); built once per robot. Falls back
+    (with a warning) to the virtual machine where no compiler works."""
+    per_robot = _STACKED.setdefault(robot, {})
+    if jit not in per_robot:
+        eta = ca.SX.sym("eta", 3)
+        expr = [ca.vertcat(*dme_functions(robot).dme_indices.call([eta]))]
+        fn = None
+        if jit:
+            tmp = tempfile.gettempdir() + os.sep
+            opts: dict[str, Any] = {
+                "jit": True,
+                "compiler": "shell",
+                "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tmp},
+                "jit_name": "pmplan_dme_jit",
+                "jit_cleanup": True,
+            }
+            try:
+                fn = ca.Function("dme_stacked_jit", [eta], expr, ["eta"], ["out"], opts)
+            except RuntimeError as exc:  # no working C compiler
+                warnings.warn(
+                    f"CasADi JIT unavailable, DME maps run uncompiled: {exc}", stacklevel=3
+                )
+        if fn is None:
+            fn = ca.Function("dme_stacked", [eta], expr, ["eta"], ["out"])
+        per_robot[jit] = fn
+    return per_robot[jit]
+
+
+def _mapped(robot: Robot, n: int, workers: int, jit: bool) -> _Mapped:
+    """(mapped Function, its buffer, its trigger) for batches of n poses, cached per robot."""
+    per_robot = _MAPPED.setdefault(robot, {})
+    key = (n, workers, jit)
+    if key not in per_robot:
+        f = _stacked(robot, jit)
+        mf = f.map(n, "thread", workers) if workers > 1 else f.map(n)
+        buf, trigger = mf.buffer()
+        per_robot[key] = (mf, buf, trigger)
+    return per_robot[key]
+
+
+def _run_chunks(robot: Robot, pts: np.ndarray, chunk: int, workers: int, jit: bool) -> np.ndarray:
+    """The stacked indices (n, 15) at the poses pts (n, 3), in equal chunks of about chunk."""
+    n = pts.shape[0]
+    n_chunks = max(1, math.ceil(n / max(1, chunk)))
+    chunk = math.ceil(n / n_chunks)  # equal chunks: the last one needs little padding
+    _, buf, trigger = _mapped(robot, chunk, workers, jit)
+    out = np.empty((n_chunks * chunk, _STACK))  # column-major (15, n): row k is pose k
+    block = np.empty((chunk, 3))
+    for c in range(n_chunks):
+        s, e = c * chunk, min((c + 1) * chunk, n)
+        block[: e - s] = pts[s:e]
+        block[e - s :] = pts[s]  # pad the last chunk with its first point
+        res = out[c * chunk : (c + 1) * chunk]
+        buf.set_arg(0, block.data)  # type: ignore[call-arg]  # size defaults to the view's
+        buf.set_res(0, res.data)  # type: ignore[call-arg]
+        trigger()
+    return out[:n]
+
+
+def _status(
+    robot: Robot, pts: np.ndarray, out: np.ndarray, reference_eta: ArrayLike | None
+) -> np.ndarray:
+    """Status (n,) int8 (STATUS_*) of the poses pts (n, 3) from their stacked indices out."""
+    w_T, w_R, root_args = out[:, 0], out[:, 1], out[:, 7:10]
+    rcond, det, w_Rp = out[:, 10], out[:, 11], out[:, 12]
+    ref = robot.params.workspace.centre if reference_eta is None else reference_eta
+    ref_sign = np.sign(float(dme_functions(robot).dme_indices(np.asarray(ref, float))[6]))
+    g = robot.params.geometry
+    scale = np.array([g.l3**2, g.l3**2, g.l4**2])
+    finite = np.all(np.isfinite(pts), axis=1)
+    unreachable = ~finite | np.any(~(root_args >= 0.0), axis=1)
+    singular = (
+        np.any(root_args < ROOT_SINGULAR_FRACTION * scale, axis=1)
+        | ~(rcond >= SINGULAR_RCOND)
+        | ~(w_T > W_SINGULAR)
+        | ~(w_R > W_SINGULAR)
+        | ~(w_Rp > W_SINGULAR)
+    )
+    beyond = ~(np.sign(det) == ref_sign)
+    return np.select(
+        [unreachable, singular, beyond],
+        [STATUS_UNREACHABLE, STATUS_SINGULAR, STATUS_BEYOND_SINGULARITY],
+        STATUS_OK,
+    ).astype(np.int8)
+
+
+def evaluate_points(
+    robot: Robot,
+    eta: ArrayLike,
+    chunk: int = 8192,
+    workers: int | None = None,
+    reference_eta: ArrayLike | None = None,
+    jit: bool | None = None,
+) -> dict[str, np.ndarray]:
+    """Batched DME at n poses, never raising for a bad pose.
+
+    eta (n, 3) [m, rad, rad]. Returns w_T, w_R, w_R_proj (n,) [-] (0 where status != 0),
+    status (n,) int8 (STATUS_*), sigma_T (n, 3) [kg], sigma_R (n, 2) [kg m] (0 where
+    status != 0), rcond_Jq (n,) [-], det_Jq (n,) [m^2/rad^2]. A point is unreachable where
+    a root argument of the inverse kinematics is negative; singular where one is below
+    ROOT_SINGULAR_FRACTION of l3^2 (l4^2), where rcond_Jq < SINGULAR_RCOND (both as
+    Robot.check_poses) or where an index is below W_SINGULAR; beyond_singularity where
+    det J_q has the other sign than at ``reference_eta`` (default: the workspace centre).
+    Evaluated in chunks of ``chunk`` points through one mapped CasADi Function
+    (``workers`` threads; default 1).
+    jit: compile the Function with the C compiler first (about 1 s once per robot, then
+    about 10 times faster); None: for JIT_MIN_POINTS points or more. The mapped Functions
+    and their I/O buffers are cached per robot: not for concurrent calls on one robot.
+    """
+    pts = np.ascontiguousarray(np.asarray(eta, dtype=float).reshape(-1, 3))
+    if workers is None:
+        workers = 1  # threads did not pay on the 2-CPU test machine (benchmarks/bench_dme.py)
+    if jit is None:
+        jit = pts.shape[0] >= JIT_MIN_POINTS
+    out = _run_chunks(robot, pts, chunk, workers, jit)
+    status = _status(robot, pts, out, reference_eta)
+    rcond, det = out[:, 10], out[:, 11]
+    ok = status == STATUS_OK
+    return {
+        "w_T": np.where(ok, out[:, 0], 0.0),
+        "w_R": np.where(ok, out[:, 1], 0.0),
+        "w_R_proj": np.where(ok, out[:, 12], 0.0),
+        "sigma_T": np.where(ok[:, None], out[:, 2:5], 0.0),
+        "sigma_R": np.where(ok[:, None], out[:, 5:7], 0.0),
+        "rcond_Jq": np.where(np.isfinite(rcond), rcond, 0.0),
+        "det_Jq": np.where(np.isfinite(det), det, 0.0),
+        "status": status,
+    }

@@ -25,13 +25,15 @@ from pmplan.analysis.reactions import (
     COMPATIBILITY,
     JOINT_BODIES,
     JOINT_NAMES,
-    _cantilever,
-    _complementary_energy,
-    _required_wrenches,
     deformation,
     joint_reactions,
     reaction_functions,
     solve_reactions,
+)
+from pmplan.analysis.reactions.expressions import (
+    _cantilever,
+    _complementary_energy,
+    _required_wrenches,
 )
 from pmplan.cli import main
 from pmplan.io.csvfile import read_csv

@@ -3,6 +3,7 @@
 Knows nothing of planning, retiming or files other than robot files.
 """
 
+from pmplan.model.functions import RobotFunctions
 from pmplan.model.kinematics import BODY_NAMES, POINT_NAMES
 from pmplan.model.params import PhysicalConsistencyWarning, RobotParams, load_robot_params
 from pmplan.model.presets import PRESETS, preset_path, robot_file
@@ -16,6 +17,7 @@ __all__ = [
     "PhysicalConsistencyWarning",
     "Pose",
     "Robot",
+    "RobotFunctions",
     "RobotParams",
     "load_robot_params",
     "preset_path",

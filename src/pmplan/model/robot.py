@@ -4,27 +4,9 @@
     pose = robot.inverse_kinematics(eta)          # eta = (z, theta, phi) [m, rad, rad]
     f = robot.actuation_forces(eta, eta_d, eta_dd)  # (3,) [N]; (n, 3) arrays give (n, 3)
 
-The Functions (``robot.fn.<name>``) are built once per robot and take column
-vectors; called with (3, n) inputs they evaluate n points at once (CasADi's
-map). Names, inputs -> outputs (SI units; eta [m, rad, rad]):
-
-- ``ik``: eta -> q (3,) [m], P (3,) [m], R (3, 3), root_args (3,) [m^2],
-  reach_margin (3,) [-], det_Jq [m^2/rad^2]
-- ``bodies``: eta -> com (3, 7) [m], frames (3, 21) (the 7 rotations side by side),
-  points (3, 6) [m] (A1 A2 A3 B1 B2 B3)
-- ``maps``: (eta, eta_d) -> K_p (6, 3), J_q (3, 3), J_w1, J_w2, J_w3 (3, 3) and the
-  time derivatives K_p_d, J_q_d, J_w1_d, J_w2_d, J_w3_d; t_p = K_p eta_d is the
-  platform twist (P_m_d, omega), q_d = J_q eta_d, omega_link_i = J_wi eta_d.
-  (The paper's J_q and J_wi map t_p instead; they equal these times K_p^+.)
-- ``twists``: (eta, eta_d, eta_dd) -> t (6, 7), t_d (6, 7): each body's
-  (v_com, omega) and its time derivative, base axes, order of BODY_NAMES
-- ``inverse_dynamics``: (eta, eta_d, eta_dd) -> f (3,) [N]
-- ``mass_matrix``: eta -> M_eta (3, 3);  ``bias``: (eta, eta_d) -> h (3,)
-  (M_eta eta_dd + h = J_q^T f)
-- ``forward_dynamics``: (eta, eta_d, f) -> eta_dd (3,)
-- ``energy``: (eta, eta_d) -> kinetic [J], potential [J] (zero at z = 0 of each
-  mass centre's height)
-- ``noc``: (eta, eta_d) -> T, T_d, M, W, G, g, w_CS (the paper's block matrices)
+The model's CasADi Functions (``robot.fn.<name>``, a RobotFunctions: ik, bodies,
+maps, twists, inverse_dynamics, mass_matrix, bias, forward_dynamics, energy, noc) are
+built once per robot; ``pmplan.model.functions`` lists their inputs and outputs.
 """
 
 from __future__ import annotations
@@ -32,30 +14,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pmplan.errors import ConfigError, PoseError, SingularPoseError, UnreachablePoseError
-from pmplan.model.dynamics import (
-    body_terms,
-    inverse_3x3,
-    noc_matrices,
-    reduced_dynamics,
-    stacked_inverse_dynamics,
-    time_derivative,
-)
-from pmplan.model.kinematics import (
-    BODY_NAMES,
-    POINT_NAMES,
-    angular_velocity_jacobian,
-    closed_form_pose,
-)
+from pmplan.model.functions import RobotFunctions, build_functions
+from pmplan.model.kinematics import BODY_NAMES, POINT_NAMES
 from pmplan.model.params import RobotParams, load_robot_params
 from pmplan.model.presets import preset_path, robot_file
 
-__all__ = ["Robot", "Pose", "KinematicMaps", "BODY_NAMES", "POINT_NAMES"]
+__all__ = ["Robot", "Pose", "KinematicMaps", "RobotFunctions", "BODY_NAMES", "POINT_NAMES"]
 
 #: A pose is singular where 1/cond(J_q diag(1, 1/l3, 1/l3)) (angles scaled to lengths) is below.
 SINGULAR_RCOND = 1e-6
@@ -109,7 +79,7 @@ class KinematicMaps:
     J_w_d: tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
-def _as_points(a, name: str) -> tuple[np.ndarray, bool]:
+def _as_points(a: ArrayLike, name: str) -> tuple[np.ndarray, bool]:
     """(n, 3) float array and whether the input was a single (3,) vector."""
     arr = np.asarray(a, dtype=float)
     if arr.shape == (3,):
@@ -119,7 +89,7 @@ def _as_points(a, name: str) -> tuple[np.ndarray, bool]:
     raise ValueError(f"{name}: expected shape (3,) or (n, 3), got {arr.shape}")
 
 
-def _single(a, name: str) -> None:
+def _single(a: ArrayLike, name: str) -> None:
     """Raise ValueError unless a is one (3,) vector (the method takes one state)."""
     if not _as_points(a, name)[1]:
         raise ValueError(f"{name}: this method takes one state (3,); use robot.fn for batches")
@@ -128,9 +98,9 @@ def _single(a, name: str) -> None:
 class Robot:
     """The 2PUR-PSR model of one robot file, as CasADi Functions (see module doc)."""
 
-    def __init__(self, params: RobotParams):
+    def __init__(self, params: RobotParams) -> None:
         self.params = params
-        self.fn = SimpleNamespace(**self._build())
+        self.fn: RobotFunctions = build_functions(params)
 
     @classmethod
     def from_file(cls, path: str | Path) -> Robot:
@@ -170,93 +140,8 @@ class Robot:
     def __repr__(self) -> str:
         return f"Robot({self.params.name!r}, from {self.params.source!r})"
 
-    # ------------------------------------------------------------------ build
-    def _build(self) -> dict[str, ca.Function]:
-        p = self.params
-        eta = ca.SX.sym("eta", 3)
-        eta_d = ca.SX.sym("eta_d", 3)
-        eta_dd = ca.SX.sym("eta_dd", 3)
-        f = ca.SX.sym("f", 3)
-        pose = closed_form_pose(eta, p)
-        J_q = ca.jacobian(pose.q, eta)
-        J_q_inv, det_Jq = inverse_3x3(J_q)
-        terms = body_terms(pose, eta, eta_d, p)
-        M_eta, h = reduced_dynamics(terms, eta_d, p.g)
-        # eq. (41) evaluated body by body from one stacked Jacobian (same f as
-        # J_q^-T (M_eta eta_dd + h), about 2/3 of the instructions).
-        f_expr = stacked_inverse_dynamics(pose, eta, eta_d, eta_dd, p)
-
-        J_w_p = angular_velocity_jacobian(pose.R, eta)
-        K_p = ca.vertcat(ca.jacobian(pose.P, eta), J_w_p)
-        J_w = [terms[n].J_w for n in ("link1", "link2", "link3")]
-        maps_out = [K_p, J_q, *J_w]
-        maps_out += [time_derivative(m, eta, eta_d) for m in maps_out]
-
-        t = ca.horzcat(*[ca.vertcat(b.J_v @ eta_d, b.J_w @ eta_d) for b in terms.values()])
-        t_d = ca.horzcat(
-            *[ca.vertcat(b.J_v @ eta_dd + b.a0, b.J_w @ eta_dd + b.alpha0) for b in terms.values()]
-        )
-        grav = ca.DM([0.0, 0.0, -p.g])
-        kinetic = 0.5 * ca.dot(eta_d, M_eta @ eta_d)
-        potential = sum(-terms[n].mass * ca.dot(grav, pose.com[n]) for n in BODY_NAMES)
-        noc = noc_matrices(terms, eta, eta_d, p.g)
-        eta_dd_fd = ca.solve(M_eta, J_q.T @ f - h)
-
-        # Share subexpressions across each Function's outputs (about halves the size).
-        def lean(*exprs):
-            return ca.cse(list(exprs))
-
-        E = ["eta"]
-        ED = ["eta", "eta_d"]
-        EDA = ["eta", "eta_d", "eta_dd"]
-        maps_names = ["K_p", "J_q", "J_w1", "J_w2", "J_w3"]
-        return {
-            "ik": ca.Function(
-                "ik",
-                [eta],
-                lean(pose.q, pose.P, pose.R, pose.root_args, pose.reach_margin, det_Jq),
-                E,
-                ["q", "P", "R", "root_args", "reach_margin", "det_Jq"],
-            ),
-            "bodies": ca.Function(
-                "bodies",
-                [eta],
-                [
-                    ca.horzcat(*[pose.com[n] for n in BODY_NAMES]),
-                    ca.horzcat(*[pose.frames[n] for n in BODY_NAMES]),
-                    ca.horzcat(*[pose.points[n] for n in POINT_NAMES]),
-                ],
-                E,
-                ["com", "frames", "points"],
-            ),
-            "maps": ca.Function(
-                "maps",
-                [eta, eta_d],
-                lean(*maps_out),
-                ED,
-                maps_names + [n + "_d" for n in maps_names],
-            ),
-            "twists": ca.Function("twists", [eta, eta_d, eta_dd], lean(t, t_d), EDA, ["t", "t_d"]),
-            "inverse_dynamics": ca.Function(
-                "inverse_dynamics", [eta, eta_d, eta_dd], lean(f_expr), EDA, ["f"]
-            ),
-            "mass_matrix": ca.Function("mass_matrix", [eta], lean(M_eta), E, ["M_eta"]),
-            "bias": ca.Function("bias", [eta, eta_d], lean(h), ED, ["h"]),
-            "forward_dynamics": ca.Function(
-                "forward_dynamics",
-                [eta, eta_d, f],
-                lean(eta_dd_fd),
-                ["eta", "eta_d", "f"],
-                ["eta_dd"],
-            ),
-            "energy": ca.Function(
-                "energy", [eta, eta_d], lean(kinetic, potential), ED, ["kinetic", "potential"]
-            ),
-            "noc": ca.Function("noc", [eta, eta_d], list(noc.values()), ED, list(noc)),
-        }
-
     # ------------------------------------------------------------- Python API
-    def check_poses(self, eta) -> None:
+    def check_poses(self, eta: ArrayLike) -> None:
         """Raise UnreachablePoseError / SingularPoseError for the first bad pose.
 
         eta: (3,) or (n, 3) [m, rad, rad].
@@ -288,7 +173,7 @@ class Robot:
             k = int(np.argmax(bad))
             raise SingularPoseError(pts[k], f"singular: dq/deta has rcond {rcond[k]:.3g}")
 
-    def inverse_kinematics(self, eta) -> Pose:
+    def inverse_kinematics(self, eta: ArrayLike) -> Pose:
         """The pose at eta = (z, theta, phi) [m, rad, rad]; raises PoseError if bad."""
         pts, single = _as_points(eta, "eta")
         if not single:
@@ -309,7 +194,9 @@ class Robot:
             det_Jq=float(det.ravel()[0]),
         )
 
-    def _eval(self, fn: ca.Function, arrays: list, names: list[str]):
+    def _eval(self, fn: ca.Function, arrays: list[ArrayLike], names: list[str]) -> np.ndarray:
+        """fn at the states ``arrays`` ((3,) or (n, 3) each, broadcast), after checking the
+        poses arrays[0]: (3,) for one state, else (n, 3)."""
         pts = []
         single = True
         for a, n in zip(arrays, names, strict=True):
@@ -322,7 +209,7 @@ class Robot:
         out = np.asarray(fn(*[p_.T for p_ in pts])).reshape(3, n).T
         return out[0] if single else out
 
-    def actuation_forces(self, eta, eta_d, eta_dd) -> np.ndarray:
+    def actuation_forces(self, eta: ArrayLike, eta_d: ArrayLike, eta_dd: ArrayLike) -> np.ndarray:
         """Actuator forces f [N], (3,) or (n, 3), by the NOC closed form.
 
         eta [m, rad, rad], eta_d [m/s, rad/s], eta_dd [m/s^2, rad/s^2]: (3,) or (n, 3).
@@ -331,37 +218,40 @@ class Robot:
             self.fn.inverse_dynamics, [eta, eta_d, eta_dd], ["eta", "eta_d", "eta_dd"]
         )
 
-    def forward_dynamics(self, eta, eta_d, f) -> np.ndarray:
+    def forward_dynamics(self, eta: ArrayLike, eta_d: ArrayLike, f: ArrayLike) -> np.ndarray:
         """eta_dd [m/s^2, rad/s^2] under actuator forces f [N]; (3,) or (n, 3)."""
         return self._eval(self.fn.forward_dynamics, [eta, eta_d, f], ["eta", "eta_d", "f"])
 
-    def actuator_velocities(self, eta, eta_d) -> np.ndarray:
+    def actuator_velocities(self, eta: ArrayLike, eta_d: ArrayLike) -> np.ndarray:
         """q_d = J_q eta_d [m/s]; (3,) or (n, 3)."""
         return self._eval(self._qd_fn, [eta, eta_d], ["eta", "eta_d"])
 
     @cached_property
     def _qd_fn(self) -> ca.Function:
+        """(eta, eta_d) -> q_d = J_q eta_d [m/s], built on first use."""
         eta = ca.SX.sym("eta", 3)
         eta_d = ca.SX.sym("eta_d", 3)
         J_q = self.fn.maps(eta, eta_d)[1]
         return ca.Function("q_d", [eta, eta_d], [J_q @ eta_d])
 
-    def mass_matrix(self, eta) -> np.ndarray:
+    def mass_matrix(self, eta: ArrayLike) -> np.ndarray:
         """M_eta (3, 3), the reduced mass matrix (kinetic energy = eta_d^T M_eta eta_d / 2)."""
         _single(eta, "eta")
         self.check_poses(eta)
         return np.asarray(self.fn.mass_matrix(np.asarray(eta, float)))
 
-    def energy(self, eta, eta_d) -> tuple[float, float]:
+    def energy(self, eta: ArrayLike, eta_d: ArrayLike) -> tuple[float, float]:
         """(kinetic, potential) energy [J] at one state."""
-        _single(eta, "eta"), _single(eta_d, "eta_d")
+        _single(eta, "eta")
+        _single(eta_d, "eta_d")
         self.check_poses(eta)
         k, v = self.fn.energy(np.asarray(eta, float), np.asarray(eta_d, float))
         return float(k), float(v)
 
-    def kinematic_maps(self, eta, eta_d) -> KinematicMaps:
+    def kinematic_maps(self, eta: ArrayLike, eta_d: ArrayLike) -> KinematicMaps:
         """K_p, J_q, J_w1..3 and their time derivatives at one state."""
-        _single(eta, "eta"), _single(eta_d, "eta_d")
+        _single(eta, "eta")
+        _single(eta_d, "eta_d")
         self.check_poses(eta)
         out = [
             np.asarray(v) for v in self.fn.maps(np.asarray(eta, float), np.asarray(eta_d, float))
@@ -375,7 +265,7 @@ class Robot:
             J_w_d=(out[7], out[8], out[9]),
         )
 
-    def static_forces(self, eta) -> np.ndarray:
+    def static_forces(self, eta: ArrayLike) -> np.ndarray:
         """Forces [N] that hold the robot at rest at eta: (3,) or (n, 3)."""
         pts, single = _as_points(eta, "eta")
         z = np.zeros_like(pts)

@@ -19,9 +19,11 @@ This module knows nothing of toppra or of the robot: ``pmplan.retiming.bridge`` 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import overload
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
 from pmplan.motion.trajectory import Trajectory
@@ -37,6 +39,7 @@ DEFAULT_PIECES = 64
 
 
 def _metric(angle_length: float) -> np.ndarray:
+    """Weights (3,) [-, m/rad, m/rad] that turn an eta difference into lengths [m]."""
     return np.array([1.0, angle_length, angle_length])
 
 
@@ -67,7 +70,7 @@ class GeometricPath:
 
     # ----------------------------------------------------------- constructors
     @classmethod
-    def line(cls, start, end, label: str = "") -> GeometricPath:
+    def line(cls, start: ArrayLike, end: ArrayLike, label: str = "") -> GeometricPath:
         """The straight line eta(s) = start + s (end - start); start, end (3,) [m, rad, rad]."""
         a = np.asarray(start, dtype=float).reshape(3)
         b = np.asarray(end, dtype=float).reshape(3)
@@ -78,7 +81,7 @@ class GeometricPath:
 
     @classmethod
     def from_waypoints(
-        cls, waypoints, angle_length: float = ANGLE_LENGTH, label: str = ""
+        cls, waypoints: ArrayLike, angle_length: float = ANGLE_LENGTH, label: str = ""
     ) -> GeometricPath:
         """The natural cubic spline through waypoints (m, 3) [m, rad, rad], m >= 2.
 
@@ -178,7 +181,8 @@ class GeometricPath:
         """eta(1) (3,) [m, rad, rad]."""
         return self.eta(1.0)
 
-    def _eval(self, s, order: int) -> np.ndarray:
+    def _eval(self, s: ArrayLike, order: int) -> np.ndarray:
+        """The order-th derivative in s (0..3) at s: (3,) for a scalar, else s.shape + (3,)."""
         s_arr = np.asarray(s, dtype=float)
         flat = np.atleast_1d(s_arr).ravel()
         k = np.clip(np.searchsorted(self.knots, flat, side="right") - 1, 0, self.pieces - 1)
@@ -196,23 +200,27 @@ class GeometricPath:
             raise ValueError(f"order must be 0..3, got {order}")
         return out[0] if s_arr.ndim == 0 else out.reshape(s_arr.shape + (3,))
 
-    def eta(self, s) -> np.ndarray:
+    def eta(self, s: ArrayLike) -> np.ndarray:
         """eta(s) [m, rad, rad]: (3,) for a scalar s, (n, 3) for s (n,)."""
         return self._eval(s, 0)
 
-    def eta_s(self, s) -> np.ndarray:
+    def eta_s(self, s: ArrayLike) -> np.ndarray:
         """d eta / ds [m, rad, rad]: (3,) or (n, 3)."""
         return self._eval(s, 1)
 
-    def eta_ss(self, s) -> np.ndarray:
+    def eta_ss(self, s: ArrayLike) -> np.ndarray:
         """d^2 eta / ds^2 [m, rad, rad]: (3,) or (n, 3)."""
         return self._eval(s, 2)
 
-    def eta_sss(self, s) -> np.ndarray:
+    def eta_sss(self, s: ArrayLike) -> np.ndarray:
         """d^3 eta / ds^3 (piecewise constant) [m, rad, rad]: (3,) or (n, 3)."""
         return self._eval(s, 3)
 
-    def eta_sx(self, s):
+    @overload
+    def eta_sx(self, s: ca.SX) -> ca.SX: ...
+    @overload
+    def eta_sx(self, s: ca.MX) -> ca.MX: ...
+    def eta_sx(self, s: ca.SX | ca.MX) -> ca.SX | ca.MX:
         """eta(s) (3, 1) as a CasADi expression of a symbolic scalar s (SX or MX).
 
         Piecewise-constant coefficients picked by the indicators (s >= s_k), whose

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 ETA_COLUMNS = ("z", "theta", "phi")
 STATE_COLUMNS = (
@@ -52,7 +53,9 @@ class Trajectory:
         return cols
 
 
-def motion_columns(P, q, q_d, f) -> dict[str, np.ndarray]:
+def motion_columns(
+    P: ArrayLike, q: ArrayLike, q_d: ArrayLike, f: ArrayLike
+) -> dict[str, np.ndarray]:
     """The columns after the state in trajectory.csv: x, y [m] (from P_m (n, 3)),
     q1..q3 [m], q1_d..q3_d [m/s], f1..f3 [N] (each (n, 3) in)."""
     cols = {"x": np.asarray(P)[:, 0], "y": np.asarray(P)[:, 1]}
@@ -70,17 +73,17 @@ def quintic_profile(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return b, b1, b2
 
 
-def quintic(t, start, end, duration: float) -> Trajectory:
+def quintic(t: ArrayLike, start: ArrayLike, end: ArrayLike, duration: float) -> Trajectory:
     """Rest-to-rest quintic from start to end (3,) [m, rad, rad] over duration [s].
 
     t: sample times (n,) [s] within [0, duration].
     """
-    t = np.asarray(t, dtype=float)
-    s = t / duration
+    t_arr = np.asarray(t, dtype=float)
+    s = t_arr / duration
     b, b1, b2 = quintic_profile(s)
     delta = np.asarray(end, float) - np.asarray(start, float)
     return Trajectory(
-        t=t,
+        t=t_arr,
         eta=np.asarray(start, float) + b[:, None] * delta,
         eta_d=(b1 / duration)[:, None] * delta,
         eta_dd=(b2 / duration**2)[:, None] * delta,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 
 class PmplanError(Exception):
     """Base class of every error pmplan raises on purpose."""
@@ -44,8 +46,11 @@ class VerificationError(SolveError):
 
 
 def _fmt_eta(eta: object) -> str:
+    """eta as "(z m, theta rad, phi rad)", or its repr when it is not three numbers."""
+    if not isinstance(eta, Iterable):
+        return repr(eta)
     try:
-        z, th, ph = (float(v) for v in eta)  # type: ignore[union-attr]
+        z, th, ph = (float(v) for v in eta)
     except (TypeError, ValueError):
         return repr(eta)
     return f"({z:.6g} m, {th:.6g} rad, {ph:.6g} rad)"

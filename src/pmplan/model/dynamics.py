@@ -64,7 +64,9 @@ def time_derivative(J: ca.SX, eta: ca.SX, eta_d: ca.SX) -> ca.SX:
     return ca.reshape(ca.jtimes(ca.vec(J), eta, eta_d), J.shape[0], J.shape[1])
 
 
-def body_terms(pose: SymbolicPose, eta: ca.SX, eta_d: ca.SX, params: RobotParams) -> dict:
+def body_terms(
+    pose: SymbolicPose, eta: ca.SX, eta_d: ca.SX, params: RobotParams
+) -> dict[str, BodyTerms]:
     """BodyTerms of each body, keyed by BODY_NAMES."""
     out = {}
     for name, (mass, I_body) in body_inertias(params).items():
@@ -83,7 +85,7 @@ def body_terms(pose: SymbolicPose, eta: ca.SX, eta_d: ca.SX, params: RobotParams
     return out
 
 
-def reduced_dynamics(terms: dict, eta_d: ca.SX, g: float) -> tuple[ca.SX, ca.SX]:
+def reduced_dynamics(terms: dict[str, BodyTerms], eta_d: ca.SX, g: float) -> tuple[ca.SX, ca.SX]:
     """M_eta (3, 3) [SI] and h (3,) [N or N m per eta unit].
 
     M_eta = T^T M T;  h = T^T (M T_d + W T) eta_d - T^T G g, summed body by body.
@@ -110,7 +112,9 @@ def inverse_3x3(A: ca.SX) -> tuple[ca.SX, ca.SX]:
     return ca.horzcat(c0, c1, c2).T / det, det
 
 
-def noc_matrices(terms: dict, eta: ca.SX, eta_d: ca.SX, g: float) -> dict[str, ca.SX]:
+def noc_matrices(
+    terms: dict[str, BodyTerms], eta: ca.SX, eta_d: ca.SX, g: float
+) -> dict[str, ca.SX | ca.DM]:
     """The paper's block matrices of (39)-(41), for inspection and tests.
 
     T (42, 3), T_d (42, 3), M (42, 42), W (42, 42), G (42, 3), g (3,), w_CS (42, 3)
@@ -171,7 +175,8 @@ def stacked_inverse_dynamics(
         Q += JX[rows, :].T @ (mass * (X_dd[rows] - grav))
     base = 3 + 3 * len(BODY_NAMES)
 
-    def vee(S):
+    def vee(S: ca.SX) -> ca.SX:
+        """The vector (3,) of the skew part of S (3, 3)."""
         return 0.5 * ca.vertcat(S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1])
 
     for k, name in enumerate(rotating):

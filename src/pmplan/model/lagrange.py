@@ -28,8 +28,8 @@ def lagrange_inverse_dynamics(params: RobotParams) -> ca.Function:
     eta_dd = ca.SX.sym("eta_dd", 3)
     pose = closed_form_pose(eta, params)
     grav = ca.DM([0.0, 0.0, -params.g])
-    K = 0
-    V = 0
+    K = ca.SX(0)
+    V = ca.SX(0)
     for name, (mass, I_body) in body_inertias(params).items():
         p = pose.com[name]
         R = pose.frames[name]

@@ -34,6 +34,7 @@ import sys
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -181,7 +182,10 @@ def _check(path: Path, key: str, kind: str, value: Any) -> Any:
     return x
 
 
-def _section(path: Path, data: dict, name: str, spec: dict, required: bool) -> dict:
+def _section(
+    path: Path, data: dict[str, Any], name: str, spec: dict[str, str], required: bool
+) -> dict[str, Any]:
+    """The checked values of table ``name`` of data, by key (spec: key -> kind of value)."""
     raw = data.get(name)
     if raw is None:
         if required:
@@ -211,13 +215,14 @@ def _triangle_violations(name: str, inertia: tuple[float, float, float]) -> list
 
 def _caller_stacklevel() -> int:
     """The stacklevel of the first frame outside pmplan (a warning points at the user)."""
-    frame, level = sys._getframe(1), 1
+    frame: FrameType | None = sys._getframe(1)
+    level = 1
     while frame is not None and frame.f_globals.get("__name__", "").startswith("pmplan"):
         frame, level = frame.f_back, level + 1
     return level
 
 
-def load_robot_params(path: str | Path, data: dict | None = None) -> RobotParams:
+def load_robot_params(path: str | Path, data: dict[str, Any] | None = None) -> RobotParams:
     """Read and validate a robot file. Raises ConfigError naming file, key and value.
 
     path: the TOML file; data: an already-parsed table (then path only names it).

@@ -7,11 +7,19 @@ points that are unreachable or singular are left blank and marked (x), never col
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING
+
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from pmplan.analysis.dme import DmeMap
 
 
-def nearest_heights(z: np.ndarray, heights) -> list[int]:
+def nearest_heights(z: ArrayLike, heights: Iterable[float]) -> list[int]:
     """Indices of the grid heights nearest to ``heights`` [m] (duplicates removed)."""
     idx = []
     for h in heights:
@@ -21,7 +29,12 @@ def nearest_heights(z: np.ndarray, heights) -> list[int]:
     return idx
 
 
-def plot_dme_maps(m, heights=(0.020, 0.040, 0.060, 0.080), levels: int = 10, title: str = ""):
+def plot_dme_maps(
+    m: DmeMap,
+    heights: Iterable[float] = (0.020, 0.040, 0.060, 0.080),
+    levels: int = 10,
+    title: str = "",
+) -> Figure:
     """Figure: rows w_T, w_R; one column per height [m] (nearest grid heights).
 
     Each panel has its own contour levels and colour bar (the indices span very
@@ -62,7 +75,12 @@ def plot_dme_maps(m, heights=(0.020, 0.040, 0.060, 0.080), levels: int = 10, tit
     return fig
 
 
-def plot_dme_global(m, others=None, title: str = "", projected: bool = False):
+def plot_dme_global(
+    m: DmeMap,
+    others: Mapping[str, DmeMap] | None = None,
+    title: str = "",
+    projected: bool = False,
+) -> Figure:
     """Figure: w_GT(z) and w_GR(z) against z [mm]; the maxima marked.
 
     others: optional {label: DmeMap} drawn dashed for comparison. projected: also draw

@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
 
 
-def plot_forces(t, f, q=None, title: str = "", f_limit: float | None = None, extra=None):
+def plot_forces(
+    t: ArrayLike,
+    f: np.ndarray,
+    q: ArrayLike | None = None,
+    title: str = "",
+    f_limit: float | None = None,
+    extra: Mapping[str, np.ndarray] | None = None,
+) -> Figure:
     """Figure of f (n, 3) [N] (and q (n, 3) [m], shown in mm) against t (n,) [s].
 
     extra: optional {label: (n, 3) forces [N]} drawn dashed for comparison.

@@ -2,19 +2,30 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, cast
+
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure, SubFigure
+from mpl_toolkits.mplot3d.axes3d import Axes3D
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from pmplan.model.robot import Pose
 
 
-def plot_mechanism(pose, ax=None, title: str = ""):
+def plot_mechanism(pose: Pose, ax: Axes3D | None = None, title: str = "") -> Figure | SubFigure:
     """3-D sketch of the 2PUR-PSR at one Pose (robot.inverse_kinematics(eta)), in mm.
 
     Rails (dotted), links A_i B_i, the platform triangle B1 B2 B3 with its centre P_m
-    and its u, v, w axes, the mass centres of the seven bodies.
+    and its u, v, w axes, the mass centres of the seven bodies. ax: a 3-D Axes to draw
+    in (default: a new figure); returns the figure (or subfigure) that holds it.
     """
+    fig: Figure | SubFigure
     if ax is None:
         fig = plt.figure(figsize=(6, 5))
-        ax = fig.add_subplot(projection="3d")
+        ax = cast(Axes3D, fig.add_subplot(projection="3d"))
     else:
         fig = ax.figure
     mm = 1e3
@@ -26,7 +37,7 @@ def plot_mechanism(pose, ax=None, title: str = ""):
     for i, c in ((1, "C0"), (2, "C1"), (3, "C2")):
         A, B = pts[f"A{i}"], pts[f"B{i}"]
         ax.plot(*zip(A, B, strict=True), "-", color=c, lw=3, label=f"link {i}")
-        ax.scatter(*A, color=c, marker="s", s=40)
+        ax.scatter(A[0], A[1], A[2], color=c, marker="s", s=40)
     tri = np.array([pts["B1"], pts["B3"], pts["B2"], pts["B1"]])
     ax.plot(tri[:, 0], tri[:, 1], tri[:, 2], "k-", lw=1.5)
     ax.plot(*zip(pts["B1"], pts["B2"], strict=True), "k-", lw=1.5)
@@ -48,7 +59,9 @@ def plot_mechanism(pose, ax=None, title: str = ""):
     return fig
 
 
-def plot_parasitic(theta, phi, z_levels, x, y):
+def plot_parasitic(
+    theta: ArrayLike, phi: ArrayLike, z_levels: Sequence[float], x: np.ndarray, y: np.ndarray
+) -> Figure:
     """Contours of the parasitic translations x, y [m] (shown in mm) over (theta, phi).
 
     theta (nt,), phi (np,) [rad]; z_levels (nz,) [m]; x, y (nz, nt, np) [m].
@@ -68,7 +81,13 @@ def plot_parasitic(theta, phi, z_levels, x, y):
     return fig
 
 
-def plot_benchmark(names, single_us, batched_us, instructions, title: str = ""):
+def plot_benchmark(
+    names: Sequence[str],
+    single_us: ArrayLike,
+    batched_us: ArrayLike,
+    instructions: ArrayLike,
+    title: str = "",
+) -> Figure:
     """Bar charts of time per state [us] (single call, batched map) and n_instructions()."""
     fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
     x = np.arange(len(names))
@@ -86,16 +105,19 @@ def plot_benchmark(names, single_us, batched_us, instructions, title: str = ""):
     return fig
 
 
-def plot_forces_vs_paper(t, f, f_static, paper_peaks, title: str = ""):
+def plot_forces_vs_paper(
+    t: ArrayLike, f: np.ndarray, f_static: np.ndarray, paper_peaks: ArrayLike, title: str = ""
+) -> Figure:
     """Forces f (n, 3) [N] along a trajectory, their static part f_static (n, 3) dashed,
     and the paper's peak |f_i| (3,) [N] as dotted lines of the same colour, at the
     sign of the model's peak."""
+    peaks = np.asarray(paper_peaks, float)
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     for i, c in enumerate(("C0", "C1", "C2")):
         ax.plot(t, f[:, i], color=c, label=f"f{i + 1} model")
         ax.plot(t, f_static[:, i], "--", color=c, lw=1, label=f"f{i + 1} static part")
         k = int(np.argmax(np.abs(f[:, i])))
-        ax.axhline(np.sign(f[k, i]) * paper_peaks[i], color=c, ls=":", lw=1.2)
+        ax.axhline(np.sign(f[k, i]) * peaks[i], color=c, ls=":", lw=1.2)
     ax.plot([], [], "k:", label="paper's peaks (Sec. 5)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("actuator force [N]")

@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING
+
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from pmplan.analysis.reactions import Deformation
 
 _COMPONENTS = ("X", "Y", "Z")
 
 
-def _robust_ylim(ax, values: np.ndarray, factor: float = 3.0) -> None:
+def _robust_ylim(ax: Axes, values: ArrayLike, factor: float = 3.0) -> None:
     """Clip the y-range to factor x the 90th percentile of |values| (a pole would flatten
     every other curve); the clipped curves leave the axes."""
     v = np.abs(np.asarray(values))
@@ -20,12 +29,20 @@ def _robust_ylim(ax, values: np.ndarray, factor: float = 3.0) -> None:
         ax.set_ylim(-factor * q, factor * q)
 
 
-def _mark(ax, t_marks) -> None:
+def _mark(ax: Axes, t_marks: Iterable[float] | None) -> None:
+    """A dashed vertical line at each of the times t_marks [s]."""
     for t in t_marks or ():
         ax.axvline(t, color="k", lw=0.8, ls="--")
 
 
-def plot_reactions(t, wrenches: dict, f, title: str = "", t_marks=None, clip: bool = True):
+def plot_reactions(
+    t: ArrayLike,
+    wrenches: Mapping[str, ArrayLike],
+    f: ArrayLike,
+    title: str = "",
+    t_marks: Iterable[float] | None = None,
+    clip: bool = True,
+) -> Figure:
     """Fig. 4: per limb i (rows in pairs: forces [N], moments [N m]), the reactions of
     P_i, A_i, B_i (columns), X/Y/Z components in base axes; f_i [N] on the P_i panel.
 
@@ -62,7 +79,13 @@ def plot_reactions(t, wrenches: dict, f, title: str = "", t_marks=None, clip: bo
     return fig
 
 
-def plot_deformation(t, curves: dict, title: str = "", t_marks=None, clip: bool = True):
+def plot_deformation(
+    t: ArrayLike,
+    curves: Mapping[str, Deformation],
+    title: str = "",
+    t_marks: Iterable[float] | None = None,
+    clip: bool = True,
+) -> Figure:
     """Fig. 5: deflection of B_i along u [mm] and twist about the link axis [mrad] of
     links 1 and 2 against t [s].
 

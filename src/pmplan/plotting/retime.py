@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from pmplan.retiming import RetimeResult
 
 #: A colour per limited quantity (forces C0..C2, actuator speeds C3..C5, eta_d C6..C8).
 _COLORS = {
@@ -19,7 +25,7 @@ _COLORS = {
 }
 
 
-def _active_spans(t: np.ndarray, active: np.ndarray):
+def _active_spans(t: np.ndarray, active: np.ndarray) -> list[tuple[str, float, float]]:
     """(name, t_from, t_to) runs of equal active-limit names (empty name: none)."""
     spans = []
     k0 = 0
@@ -30,7 +36,7 @@ def _active_spans(t: np.ndarray, active: np.ndarray):
     return spans
 
 
-def plot_retime(result, title: str = ""):
+def plot_retime(result: RetimeResult, title: str = "") -> Figure:
     """Figure of a RetimeResult (pmplan.retiming): 3 panels.
 
     1. forces f (n, 3) [N] against t [s] with the +-f_max lines;

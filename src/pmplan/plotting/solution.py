@@ -2,13 +2,24 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from pmplan.motion.trajectory import Trajectory
+    from pmplan.planning.problem import Limits
 
 _C = ("C0", "C1", "C2")
 
 
-def _hlines(ax, values, scale, style=":"):
+def _hlines(ax: Axes, values: ArrayLike | None, scale: float, style: str = ":") -> None:
+    """Horizontal lines at scale * values (broadcast to (3,)), one colour per axis i."""
     if values is None:
         return
     for i, v in enumerate(np.broadcast_to(values, (3,))):
@@ -16,7 +27,7 @@ def _hlines(ax, values, scale, style=":"):
             ax.axhline(scale * v, color=_C[i], lw=0.8, ls=style)
 
 
-def plot_solution(traj, limits=None, title: str = ""):
+def plot_solution(traj: Trajectory, limits: Limits | None = None, title: str = "") -> Figure:
     """Figure with three panels: eta (z [mm], theta and phi [deg]), q [mm], f [N].
 
     traj: a Trajectory whose extra holds q1..q3 [m] and f1..f3 [N]; limits: an
@@ -59,7 +70,9 @@ def plot_solution(traj, limits=None, title: str = ""):
     return fig
 
 
-def plot_force_overlay(curves: dict, title: str = ""):
+def plot_force_overlay(
+    curves: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str = ""
+) -> Figure:
     """Forces of several trajectories overlaid: curves {label: (t (n,), f (n, 3))}."""
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True)
     for k, (label, (t, f)) in enumerate(curves.items()):

@@ -14,7 +14,15 @@ import warnings
 from pmplan.errors import ConfigError, PmplanError, PoseError
 
 #: Subcommand modules; each defines ``register(subparsers)`` setting ``func``.
-COMMANDS = ("solve", "forces", "dme", "retime", "crosscheck", "reactions")
+COMMANDS = (
+    "solve",
+    "forces",
+    "dme",
+    "retime",
+    "crosscheck",
+    "reactions",
+    "codegen",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

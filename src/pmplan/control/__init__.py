@@ -1,0 +1,1 @@
+"""From plan to controller: generated C of the model, setpoints, closed-loop tracking."""

@@ -56,6 +56,7 @@ from pmplan.planning import (
     load_problem,
     solve,
 )
+from pmplan.control.solution import load_result
 from pmplan.retiming import RetimeLimits, RetimeResult, retime
 
 try:
@@ -98,6 +99,7 @@ __all__ = [
     "dme_map",
     "joint_reactions",
     "load_problem",
+    "load_result",
     "paper_trajectory",
     "quintic",
     "read_trajectory",

@@ -22,6 +22,7 @@ COMMANDS = (
     "crosscheck",
     "reactions",
     "codegen",
+    "export",
 )
 
 

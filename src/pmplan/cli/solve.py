@@ -19,11 +19,14 @@ def register(sub) -> None:
 
 
 def write_result(result, problem, out: Path, force: bool) -> None:
-    """trajectory.csv, summary.json, solution.png into ``out`` (atomically)."""
+    """trajectory.csv, summary.json, solution.png, solution.npz (the collocation
+    polynomials) and robot.toml into ``out`` (atomically)."""
+    from pmplan.control.solution import write_solution
     from pmplan.plotting import plot_solution, save_figure
 
     with atomic_output_dir(out, force) as tmp:
         write_csv(tmp / "trajectory.csv", result.trajectory.columns())
+        write_solution(tmp, result, problem)  # solution.npz, robot.toml: pmplan.load_result
         summary = result.summary()
         summary["problem_file"] = problem.source
         summary["robot_file"] = problem.robot.params.source
@@ -53,5 +56,5 @@ def run(args) -> int:
         f"{v.max_limit_violation:.2e} ({v.worst_limit}), "
         f"force difference {v.force_difference:.3g} N"
     )
-    print(f"wrote {out}/trajectory.csv, summary.json, solution.png")
+    print(f"wrote {out}/trajectory.csv, summary.json, solution.png, solution.npz")
     return 0

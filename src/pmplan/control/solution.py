@@ -1,0 +1,218 @@
+"""A solved motion that evaluates at any time: the collocation polynomials, saved and loaded.
+
+    poly = CollocationPolynomial.from_result(result, problem)   # after pmplan.solve
+    write_solution(result_dir, result, problem)                 # solution.npz + robot.toml
+    loaded = load_result(result_dir)                            # pmplan.load_result
+    tr = loaded.evaluate(t)          # Trajectory: eta, eta_d, eta_dd, x, y, q, q_d, q_dd, f
+
+On interval k (of N equal lengths h = T / N) the NLP's state x = (p, p_d, p_dd) (p = eta,
+or the path parameter s) is the Lagrange polynomial through its values X[:, k, j] at
+t = (k + tau_j) h; eta, eta_d, eta_dd are ``to_eta(x)`` (the identity, or the path map).
+This is what ``pmplan.planning.planner.dense_samples`` samples; at t = T the final state.
+The model (``Robot``) adds q [m], q_d [m/s], q_dd = J_q eta_dd + J_q_d eta_d [m/s^2]
+and the feedforward forces f [N] (inverse dynamics), exactly at each t.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from pmplan.errors import ConfigError
+from pmplan.io.csvfile import read_trajectory
+from pmplan.model.robot import Robot
+from pmplan.motion.trajectory import Trajectory, motion_columns
+from pmplan.planning.planner import Result
+from pmplan.planning.problem import Problem
+from pmplan.planning.transcription import (
+    _chain_to_eta,
+    collocation_coefficients,
+    lagrange_matrix,
+)
+
+__all__ = [
+    "SOLUTION_FILE",
+    "CollocationPolynomial",
+    "LoadedResult",
+    "evaluate",
+    "load_result",
+    "write_solution",
+]
+
+#: The polynomials beside trajectory.csv in a result directory.
+SOLUTION_FILE = "solution.npz"
+#: The robot file the result was planned with, copied beside it.
+ROBOT_FILE = "robot.toml"
+
+
+@dataclass(frozen=True)
+class CollocationPolynomial:
+    """The solved motion as piecewise polynomials (see module doc).
+
+    tau (d+1,) [-]: interpolation points on [0, 1] (0 and the collocation points);
+    X (n_x, N, d+1): the chain state at them; X_end (n_x,): at t = T; T [s];
+    to_eta: Function x (n_x,) -> eta, eta_d, eta_dd.
+    """
+
+    tau: np.ndarray
+    X: np.ndarray
+    X_end: np.ndarray
+    T: float
+    to_eta: ca.Function
+
+    @classmethod
+    def from_result(cls, result: Result, problem: Problem) -> CollocationPolynomial:
+        """The polynomials of a solved Result (result.raw) of ``problem``."""
+        if result.raw is None:
+            raise ValueError("result.raw is None: the Result carries no raw solution")
+        opt = problem.transcription
+        tau = collocation_coefficients(opt.degree, opt.scheme)[0]
+        n = 3 if problem.path is None else 1
+        raw = result.raw
+        return cls(
+            tau, np.asarray(raw.X), np.asarray(raw.X_end), float(raw.T), _chain_to_eta(problem, n)
+        )
+
+    @property
+    def intervals(self) -> int:
+        """N, the number of collocation intervals."""
+        return int(self.X.shape[1])
+
+    def state(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """eta, eta_d, eta_dd (m, 3) [m, rad; /s; /s^2] at times t (m,) in [0, T] [s]."""
+        t = np.atleast_1d(np.asarray(t, float))
+        if np.any(t < 0.0) or np.any(t > self.T * (1 + 1e-12)):
+            raise ValueError(f"t must lie in [0, {self.T!r}] s; got [{t.min()!r}, {t.max()!r}]")
+        N = self.intervals
+        h = self.T / N
+        k = np.clip(np.floor(t / h).astype(int), 0, N - 1)
+        s = t / h - k
+        x = np.empty((self.X.shape[0], len(t)))
+        for kk in np.unique(k):
+            sel = k == kk
+            x[:, sel] = self.X[:, kk, :] @ lagrange_matrix(self.tau, s[sel]).T
+        at_end = t >= self.T
+        x[:, at_end] = self.X_end[:, None]
+        eta, eta_d, eta_dd = (np.asarray(v).T for v in self.to_eta.map(len(t))(x))
+        return eta, eta_d, eta_dd
+
+    def save(self, path: Path, **extra: Any) -> None:
+        """Write the polynomials (and ``extra`` scalars or strings) to an .npz file."""
+        arrays: dict[str, Any] = {k: np.array(v) for k, v in extra.items()}
+        arrays.update(
+            tau=self.tau,
+            X=self.X,
+            X_end=self.X_end,
+            T=np.array(self.T),
+            to_eta=np.array(self.to_eta.serialize()),
+        )
+        np.savez(path, **arrays)
+
+    @classmethod
+    def load(cls, path: Path) -> tuple[CollocationPolynomial, dict[str, Any]]:
+        """The polynomials of an .npz file written by ``save``, and its extra entries."""
+        with np.load(path, allow_pickle=False) as d:
+            data = {k: d[k] for k in d.files}
+        poly = cls(
+            tau=data.pop("tau"),
+            X=data.pop("X"),
+            X_end=data.pop("X_end"),
+            T=float(data.pop("T")),
+            to_eta=ca.Function.deserialize(str(data.pop("to_eta"))),
+        )
+        return poly, {k: v.item() for k, v in data.items()}
+
+
+def evaluate(robot: Robot, poly: CollocationPolynomial, t: np.ndarray) -> Trajectory:
+    """The motion at times t (m,) [s] with the columns of trajectory.csv (x, y, q1..q3,
+    q1_d..q3_d, f1..f3) and q1_dd..q3_dd [m/s^2]; f [N] by the model's inverse dynamics."""
+    t = np.atleast_1d(np.asarray(t, float))
+    eta, eta_d, eta_dd = poly.state(t)
+    f = robot.actuation_forces(eta, eta_d, eta_dd)  # checks the poses
+    fn = robot.fn
+    ik = fn.ik(eta.T)
+    q, P = np.asarray(ik[0]).T, np.asarray(ik[1]).T
+    maps = fn.maps(eta.T, eta_d.T)
+    J, J_d = (np.asarray(maps[i]).reshape(3, len(t), 3).transpose(1, 0, 2) for i in (1, 6))
+    q_d = np.einsum("nij,nj->ni", J, eta_d)
+    q_dd = np.einsum("nij,nj->ni", J, eta_dd) + np.einsum("nij,nj->ni", J_d, eta_d)
+    extra = motion_columns(P, q, q_d, f)
+    extra.update({f"q{i + 1}_dd": q_dd[:, i] for i in range(3)})
+    return Trajectory(t, eta, eta_d, eta_dd, extra)
+
+
+def write_solution(out: Path, result: Result, problem: Problem) -> None:
+    """solution.npz (the polynomials) and robot.toml (a copy of the robot file) into the
+    result directory ``out`` (beside trajectory.csv and summary.json)."""
+    poly = CollocationPolynomial.from_result(result, problem)
+    poly.save(Path(out) / SOLUTION_FILE, name=problem.name, compatibility=problem.compatibility)
+    shutil.copyfile(problem.robot.params.source, Path(out) / ROBOT_FILE)
+
+
+@dataclass
+class LoadedResult:
+    """A result directory of ``pmplan solve`` loaded back (``pmplan.load_result``).
+
+    name; duration [s]; robot (from the copied robot file); polynomial; summary (summary.json);
+    trajectory (trajectory.csv, the dense grid); ``evaluate(t)`` gives the motion at any t.
+    """
+
+    name: str
+    directory: Path
+    robot: Robot
+    polynomial: CollocationPolynomial
+    trajectory: Trajectory
+    summary: dict[str, Any] = field(default_factory=dict)
+    compatibility: str = "energy"
+
+    @property
+    def duration(self) -> float:
+        """T [s]."""
+        return self.polynomial.T
+
+    @property
+    def f(self) -> np.ndarray:
+        """Actuator forces on the dense grid (n, 3) [N] (as Result.f)."""
+        return np.column_stack([self.trajectory.extra[f"f{i}"] for i in (1, 2, 3)])
+
+    @property
+    def peak_forces(self) -> np.ndarray:
+        """max_t |f_i| (3,) [N] on the dense grid."""
+        return np.abs(self.f).max(axis=0)
+
+    def evaluate(self, t: np.ndarray) -> Trajectory:
+        """The motion at times t (m,) in [0, duration] [s]: see ``evaluate``."""
+        return evaluate(self.robot, self.polynomial, t)
+
+
+def load_result(directory: str | Path) -> LoadedResult:
+    """Load a result directory written by ``pmplan solve`` (ConfigError naming the file
+    if it is not one: solution.npz, robot.toml, trajectory.csv, summary.json needed)."""
+    import warnings
+
+    d = Path(directory)
+    for name in (SOLUTION_FILE, ROBOT_FILE, "trajectory.csv", "summary.json"):
+        if not (d / name).is_file():
+            raise ConfigError(d / name, "<file>", str(d), "not a result directory of pmplan solve")
+    try:
+        poly, extra = CollocationPolynomial.load(d / SOLUTION_FILE)
+    except (KeyError, ValueError, RuntimeError, OSError) as exc:
+        raise ConfigError(d / SOLUTION_FILE, "<data>", type(exc).__name__, str(exc)) from None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # warned about once, when it was solved
+        robot = Robot.from_file(d / ROBOT_FILE)
+    return LoadedResult(
+        name=str(extra.get("name", d.name)),
+        directory=d,
+        robot=robot,
+        polynomial=poly,
+        trajectory=read_trajectory(d / "trajectory.csv"),
+        summary=json.loads((d / "summary.json").read_text()),
+        compatibility=str(extra.get("compatibility", "energy")),
+    )

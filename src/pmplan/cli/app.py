@@ -23,6 +23,7 @@ COMMANDS = (
     "reactions",
     "codegen",
     "export",
+    "track",
 )
 
 

@@ -14,6 +14,7 @@ from .model import plot_benchmark, plot_forces_vs_paper, plot_mechanism, plot_pa
 from .reactions import plot_deformation, plot_reactions
 from .retime import plot_retime
 from .solution import plot_force_overlay, plot_solution
+from .tracking import plot_tracking
 
 __all__ = [
     "plot_benchmark",
@@ -29,5 +30,6 @@ __all__ = [
     "plot_reactions",
     "plot_retime",
     "plot_solution",
+    "plot_tracking",
     "save_figure",
 ]

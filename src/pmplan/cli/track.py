@@ -1,0 +1,182 @@
+"""``pmplan track RESULT_DIR --out DIR``: closed-loop tracking of a plan in the Exudyn engine.
+
+Feedforward from pmplan plus PD on q (gains from --bandwidth and --damping, or the
+[controller] table of --config), on the engine's model of the robot, optionally
+mismatched (--payload %, --viscous, --coulomb rail friction, --f-limit); compared with
+the same PD without feedforward (unless --no-compare). Writes into --out (atomically):
+
+- ``tracking_<run>.csv`` per run: t [s], q*_ref, q* [m], z/theta/phi _ref and engine
+  [m, rad], x, y _ref and engine [m], f*_plan and f* (given by the drives) [N];
+- ``summary.json``: per run the largest errors of q, eta, x, y, the forces, the findings
+  (stated errors exceeded, the engine stopping, drives at their limit), and the ratio of
+  the feedforward + PD errors to PD alone;
+- ``tracking.png``.
+
+A motion that is not tracked within the stated errors (--q-tol, --eta-tol) is a finding,
+printed and written, with exit status 0.
+
+--config FILE (TOML): [controller] bandwidth_hz, damping, feedforward, step_s, q_tol_m,
+eta_tol; [mismatch] payload_percent, viscous_Ns_per_m, coulomb_N, coulomb_speed_m_per_s,
+f_limit_N. Options given on the command line override the file.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from pmplan.errors import ConfigError
+from pmplan.io.toml import read_toml
+
+#: Keys of --config: table -> key -> (field, scale to SI).
+CONFIG_KEYS: dict[str, dict[str, tuple[str, float]]] = {
+    "controller": {
+        "bandwidth_hz": ("bandwidth", 1.0),
+        "damping": ("damping", 1.0),
+        "feedforward": ("feedforward", 1.0),
+        "step_s": ("step", 1.0),
+        "q_tol_m": ("q_tol", 1.0),
+        "eta_tol": ("eta_tol", 1.0),
+    },
+    "mismatch": {
+        "payload_percent": ("payload", 0.01),
+        "viscous_Ns_per_m": ("viscous", 1.0),
+        "coulomb_N": ("coulomb", 1.0),
+        "coulomb_speed_m_per_s": ("coulomb_speed", 1.0),
+        "f_limit_N": ("f_limit", 1.0),
+    },
+}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("track", help="closed-loop tracking of a result in the Exudyn engine")
+    p.add_argument("result", help="result directory of pmplan solve")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--config", default=None, help="TOML file: [controller], [mismatch]")
+    p.add_argument("--bandwidth", type=float, default=None, help="PD bandwidth [Hz] (20)")
+    p.add_argument("--damping", type=float, default=None, help="PD damping ratio [-] (1)")
+    p.add_argument("--no-feedforward", action="store_true", help="PD alone")
+    p.add_argument("--no-compare", action="store_true", help="skip the run without feedforward")
+    p.add_argument("--step", type=float, default=None, help="engine time step [s] (5e-4)")
+    p.add_argument("--q-tol", type=float, default=None, help="stated q error [m] (1e-5)")
+    p.add_argument("--eta-tol", type=float, default=None, help="stated eta error [m, rad] (1e-4)")
+    p.add_argument("--payload", type=float, default=None, help="payload mismatch [%%] (0)")
+    p.add_argument("--viscous", type=float, default=None, help="rail viscous friction [N s/m]")
+    p.add_argument("--coulomb", type=float, default=None, help="rail Coulomb friction [N]")
+    p.add_argument("--f-limit", type=float, default=None, help="actuator force limit [N]")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
+    p.set_defaults(func=run)
+
+
+def _from_config(path: str) -> dict[str, Any]:
+    """Fields of TrackingOptions and Mismatch from a --config file (SI units)."""
+    data = read_toml(Path(path), "tracking configuration")
+    out: dict[str, Any] = {}
+    for table, content in data.items():
+        if table not in CONFIG_KEYS or not isinstance(content, dict):
+            raise ConfigError(path, table, content, f"expected a table {sorted(CONFIG_KEYS)}")
+        for key, value in content.items():
+            if key not in CONFIG_KEYS[table]:
+                raise ConfigError(
+                    path,
+                    f"{table}.{key}",
+                    value,
+                    f"unknown key; expected {sorted(CONFIG_KEYS[table])}",
+                )
+            name, scale = CONFIG_KEYS[table][key]
+            if name == "feedforward":
+                if not isinstance(value, bool):
+                    raise ConfigError(path, f"{table}.{key}", value, "expected true or false")
+                out[name] = value
+            elif isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(path, f"{table}.{key}", value, "expected a number")
+            else:
+                out[name] = float(value) * scale
+    return out
+
+
+def options_from_args(args: argparse.Namespace) -> Any:
+    """TrackingOptions from --config and the options (ConfigError for bad values)."""
+    from pmplan.control.tracking import Mismatch, TrackingOptions
+
+    fields = _from_config(args.config) if args.config else {}
+    cli = {
+        "bandwidth": args.bandwidth,
+        "damping": args.damping,
+        "step": args.step,
+        "q_tol": args.q_tol,
+        "eta_tol": args.eta_tol,
+        "payload": None if args.payload is None else args.payload / 100.0,
+        "viscous": args.viscous,
+        "coulomb": args.coulomb,
+        "f_limit": args.f_limit,
+    }
+    fields.update({k: v for k, v in cli.items() if v is not None})
+    if args.no_feedforward:
+        fields["feedforward"] = False
+    src = args.config or "options"
+    checks = {
+        "bandwidth": lambda v: v >= 0, "damping": lambda v: v > 0, "step": lambda v: v > 0,
+        "q_tol": lambda v: v > 0, "eta_tol": lambda v: v > 0, "payload": lambda v: v > -1,
+        "viscous": lambda v: v >= 0, "coulomb": lambda v: v >= 0,
+        "coulomb_speed": lambda v: v > 0, "f_limit": lambda v: v > 0,
+    }  # fmt: skip
+    for name, ok in checks.items():
+        if name in fields and not ok(fields[name]):
+            raise ConfigError(src, name, fields[name], "out of range")
+    mm = {k: fields.pop(k) for k in list(fields) if k in Mismatch.__dataclass_fields__}
+    return TrackingOptions(mismatch=Mismatch(**mm), **fields)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pmplan.control.solution import load_result
+    from pmplan.control.tracking import compare, error_ratio, track
+    from pmplan.io.csvfile import write_csv
+    from pmplan.io.output import atomic_output_dir, write_json
+    from pmplan.plotting import plot_tracking, save_figure
+
+    opts = options_from_args(args)
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise FileExistsError(f"{out}: exists; pass --force to overwrite it")
+    result = load_result(args.result)
+    if args.no_compare or not opts.feedforward:
+        label = "ff_pd" if opts.feedforward else "pd"
+        runs = {label: track(result, opts, "feedforward + PD" if opts.feedforward else "PD alone")}
+    else:
+        runs = compare(result, opts)
+    ratio = error_ratio(runs)
+    summary = {
+        "result": str(args.result),
+        "problem": result.name,
+        "mismatch": opts.mismatch.describe(),
+        "stated_errors": {"q_m": opts.q_tol, "eta_m_rad": opts.eta_tol},
+        "engine_step_s": opts.step,
+        "runs": {k: r.summary() for k, r in runs.items()},
+        "ff_pd_over_pd_error_ratio": ratio,
+    }
+    with atomic_output_dir(out, args.force) as tmp:
+        for key, r in runs.items():
+            write_csv(tmp / f"tracking_{key}.csv", r.columns())
+        write_json(tmp / "summary.json", summary)
+        title = f"{result.name}: mismatch {opts.mismatch.describe()}"
+        save_figure(plot_tracking(runs, title=title), tmp / "tracking.png")
+    print(f"{result.name}: tracking in the engine, mismatch {opts.mismatch.describe()}")
+    for r in runs.values():
+        eq, ee = r.q_error_max, r.eta_error_max
+        print(
+            f"  {r.label}: max |q error| {eq.max():.3g} m, max |eta error| z {ee[0]:.3g} m, "
+            f"theta {ee[1]:.3g} rad, phi {ee[2]:.3g} rad, x/y {r.xy_error_max.max():.3g} m"
+        )
+        for finding in r.findings:
+            print(f"    finding: {finding}")
+    if ratio:
+        print(
+            f"  feedforward + PD / PD alone: q error x{ratio['q_error']:.3g}, "
+            f"eta error x{ratio['eta_error']:.3g}"
+        )
+    print(
+        f"wrote {out}/summary.json, tracking.png, " + ", ".join(f"tracking_{k}.csv" for k in runs)
+    )
+    return 0

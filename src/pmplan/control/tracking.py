@@ -198,8 +198,9 @@ def plant(robot: Robot, mismatch: Mismatch) -> Robot:
         raise ValueError(f"payload: {mismatch.payload!r} must be > -1 (a fraction of the mass)")
     p = robot.params
     k = 1.0 + mismatch.payload
+    Ixx, Iyy, Izz = p.platform.inertia
     body = dataclasses.replace(
-        p.platform, mass=p.platform.mass * k, inertia=tuple(k * i for i in p.platform.inertia)
+        p.platform, mass=p.platform.mass * k, inertia=(k * Ixx, k * Iyy, k * Izz)
     )
     return Robot(dataclasses.replace(p, platform=body, name=f"{p.name} (payload x{k:g})"))
 
@@ -225,15 +226,19 @@ class _Reference:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         hit = self._cache.get(t)
-        if hit is None:
-            tt = min(max(t, 0.0), self.result.duration)
-            x = self.result.evaluate(np.array([tt])).extra
-            hit = tuple(np.array([x[f"{p}{i}{s}"][0] for i in (1, 2, 3)]) for p, s in
-                        (("q", ""), ("q", "_d"), ("f", "")))  # fmt: skip
-            if len(self._cache) > 64:
-                self._cache.clear()
-            self._cache[t] = hit
-        return hit
+        if hit is not None:
+            return hit
+        tt = min(max(t, 0.0), self.result.duration)
+        x = self.result.evaluate(np.array([tt])).extra
+
+        def col(prefix: str, suffix: str) -> np.ndarray:
+            return np.array([x[f"{prefix}{i}{suffix}"][0] for i in (1, 2, 3)])
+
+        new = (col("q", ""), col("q", "_d"), col("f", ""))
+        if len(self._cache) > 64:
+            self._cache.clear()
+        self._cache[t] = new
+        return new
 
 
 def _drive_force(
@@ -278,7 +283,8 @@ def track(result: LoadedResult, options: TrackingOptions, label: str = "run") ->
     findings: list[str] = []
     failed = False
     try:
-        simulate(model, EngineSettings(step=result.duration / n), 0.0, result.duration, n)
+        settings = EngineSettings(step=result.duration / n, loads_jacobian=2)  # PD: stiff loads
+        simulate(model, settings, 0.0, result.duration, n)
     except CrosscheckError as exc:
         failed = True
         data = np.asarray(model.mbs.GetSensorStoredData(model.sensors["pos1"]))
@@ -326,7 +332,7 @@ def _collect(
 def _error_findings(run: TrackingRun) -> list[str]:
     """The stated errors that the run exceeds, and the time the drives spent at their limit."""
     o = run.options
-    out = []
+    out: list[str] = []
     if run.t.size == 0:
         return out
     eq, ee, exy = run.q_error_max, run.eta_error_max, run.xy_error_max

@@ -32,7 +32,10 @@ class EngineSettings:
     (the platform's v, default) or "link" (link 2's axis): another split of the
     redundancy, which must leave the actuator forces and limb 3's reactions unchanged;
     or "revolute": the plain revolute joint with its two redundant constraints, left
-    to the engine (singular Jacobian accepted; only with method "genalpha").
+    to the engine (singular Jacobian accepted; only with method "genalpha");
+    loads_jacobian: Exudyn's computeLoadsJacobian: 0 loads enter Newton's Jacobian not at
+    all, 1 by their (numerical) derivatives in the coordinates, 2 also in the velocities
+    (needed for stiff state-dependent loads such as a feedback law's).
     """
 
     step: float = 1.25e-3
@@ -42,6 +45,7 @@ class EngineSettings:
     newton_abs_tol: float = 1e-12
     max_newton_iterations: int = 25
     b2_kept_axis: str = "v"
+    loads_jacobian: int = 0
 
     def with_changes(self, **kw: Any) -> EngineSettings:
         """A copy with some fields replaced."""
@@ -84,6 +88,7 @@ def simulation_settings(
     ss.timeIntegration.newton.useModifiedNewton = True
     ss.timeIntegration.verboseMode = 0
     ss.timeIntegration.adaptiveStep = False
+    ss.timeIntegration.computeLoadsJacobian = s.loads_jacobian
     if s.b2_kept_axis == "revolute":
         # redundant constraints: the engine's own treatment, a singular Jacobian accepted by
         # the dense Eigen solver (Newton diverges with the default one). Index 2 fails here.
@@ -112,7 +117,10 @@ def simulate(
     ss = simulation_settings(exu, settings, t0, t1, n_steps)
     with quiet_stdout() if quiet else contextlib.nullcontext():
         model.mbs.Assemble()
-        ok = model.mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        try:
+            ok = model.mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        except exu.SolverError:  # Newton failed (e.g. a motion that drifts away): not ok
+            ok = False
     if not ok:
         raise CrosscheckError(
             f"Exudyn's generalized-alpha solver failed (step {settings.step:g} s, "

@@ -157,6 +157,9 @@ def _command_cases(work: Path) -> dict[str, list[str]]:
         ],  # fmt: skip
         "retime": ["retime", str(retime_file), "--gridpoints", "50", "--out", "out/retime"],
         "crosscheck": ["crosscheck", "--robot", "paper", "--out", "out/crosscheck"],
+        "codegen": ["codegen", "--robot", "paper", "--out", "out/codegen"],
+        "export": ["export", "out/solve", "--rate", "100", "--out", "out/setpoints.csv"],
+        "track": ["track", "out/solve", "--step", "2e-3", "--no-compare", "--out", "out/track"],
     }
 
 

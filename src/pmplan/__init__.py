@@ -24,6 +24,7 @@ from pmplan.analysis import (
     dme_map,
     joint_reactions,
 )
+from pmplan.control.solution import load_result
 from pmplan.errors import (
     ConfigError,
     PmplanError,
@@ -56,7 +57,6 @@ from pmplan.planning import (
     load_problem,
     solve,
 )
-from pmplan.control.solution import load_result
 from pmplan.retiming import RetimeLimits, RetimeResult, retime
 
 try:

@@ -127,5 +127,9 @@ def test_paper_min_peak_force_targets(tmp_path):
     runs = compare(res, TrackingOptions(mismatch=Mismatch(payload=0.2)))
     ratio = error_ratio(runs)
     assert ratio is not None and ratio["q_error"] < 1.0
-    print(f"nominal q {nominal.q_error_max.max():.3g} m, eta {nominal.eta_error_max.max():.3g}; "
-          f"+20 % payload FF+PD / PD alone: {ratio}")  # fmt: skip
+    a, b = runs["ff_pd"], runs["pd"]
+    n = nominal
+    print(f"nominal FF+PD: q {n.q_error_max.max():.3g} m, eta {n.eta_error_max.max():.3g}, ")
+    print(f"  x/y {n.xy_error_max.max():.3g} m; +20 % payload: FF+PD q {a.q_error_max.max():.3g}")
+    print(f"  m, eta {a.eta_error_max.max():.3g}; PD alone q {b.q_error_max.max():.3g} m,")
+    print(f"  eta {b.eta_error_max.max():.3g}; ratio {ratio}")

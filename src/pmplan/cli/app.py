@@ -14,7 +14,7 @@ import warnings
 from pmplan.errors import ConfigError, PmplanError, PoseError
 
 #: Subcommand modules; each defines ``register(subparsers)`` setting ``func``.
-COMMANDS = ("solve", "forces", "dme", "retime", "crosscheck", "reactions")
+COMMANDS = ("solve", "forces", "dme", "retime", "crosscheck", "reactions", "show", "animate")
 
 
 def build_parser() -> argparse.ArgumentParser:

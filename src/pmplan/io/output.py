@@ -1,4 +1,5 @@
-"""Writing results: a directory is filled under a temporary name, then moved into place.
+"""Writing results: a directory (or one file) is filled under a temporary name, then moved
+into place.
 
 A failure while writing leaves nothing half-written, and an existing result is
 not overwritten unless ``force`` is given.
@@ -7,6 +8,7 @@ not overwritten unless ``force`` is given.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -41,6 +43,29 @@ def atomic_output_dir(out: str | Path, force: bool = False) -> Iterator[Path]:
         shutil.rmtree(old, ignore_errors=True)
     else:
         tmp.rename(out)
+
+
+@contextmanager
+def atomic_output_file(out: str | Path, force: bool = False) -> Iterator[Path]:
+    """Yield a temporary path beside ``out`` (same suffix, so writers that go by the
+    extension pick the format); on success it replaces ``out``, on failure it is removed.
+    An existing ``out`` raises OutputExistsError unless ``force``."""
+    out = Path(out)
+    if out.exists() and not force:
+        raise OutputExistsError(f"{out}: exists; pass --force to overwrite it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=f".{out.stem}.tmp-", suffix=out.suffix, dir=out.parent)
+    os.close(fd)
+    tmp = Path(name)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would outlive the rename
+    try:
+        yield tmp
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, out)
 
 
 def write_json(path: str | Path, data: dict) -> None:

@@ -1,62 +1,14 @@
-"""Figures of the model: the mechanism at a pose, its parasitic motion, a benchmark bar chart."""
+"""Figures of the model: its parasitic motion, a benchmark bar chart (the mechanism at a
+pose: ``pmplan.plotting.drawing``)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, cast
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.figure import Figure, SubFigure
-from mpl_toolkits.mplot3d.axes3d import Axes3D
+from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
-
-if TYPE_CHECKING:
-    from pmplan.model.robot import Pose
-
-
-def plot_mechanism(pose: Pose, ax: Axes3D | None = None, title: str = "") -> Figure | SubFigure:
-    """3-D sketch of the 2PUR-PSR at one Pose (robot.inverse_kinematics(eta)), in mm.
-
-    Rails (dotted), links A_i B_i, the platform triangle B1 B2 B3 with its centre P_m
-    and its u, v, w axes, the mass centres of the seven bodies. ax: a 3-D Axes to draw
-    in (default: a new figure); returns the figure (or subfigure) that holds it.
-    """
-    fig: Figure | SubFigure
-    if ax is None:
-        fig = plt.figure(figsize=(6, 5))
-        ax = cast(Axes3D, fig.add_subplot(projection="3d"))
-    else:
-        fig = ax.figure
-    mm = 1e3
-    pts = {k: mm * np.asarray(v) for k, v in pose.points.items()}
-    P = mm * np.asarray(pose.position)
-    reach = max(np.abs(np.concatenate(list(pts.values()))).max(), 1.0) * 1.1
-    ax.plot([0, 0], [-reach, reach], [0, 0], "k:", lw=0.8)
-    ax.plot([0, reach], [0, 0], [0, 0], "k:", lw=0.8)
-    for i, c in ((1, "C0"), (2, "C1"), (3, "C2")):
-        A, B = pts[f"A{i}"], pts[f"B{i}"]
-        ax.plot(*zip(A, B, strict=True), "-", color=c, lw=3, label=f"link {i}")
-        ax.scatter(A[0], A[1], A[2], color=c, marker="s", s=40)
-    tri = np.array([pts["B1"], pts["B3"], pts["B2"], pts["B1"]])
-    ax.plot(tri[:, 0], tri[:, 1], tri[:, 2], "k-", lw=1.5)
-    ax.plot(*zip(pts["B1"], pts["B2"], strict=True), "k-", lw=1.5)
-    R = np.asarray(pose.rotation)
-    for k, c in enumerate(("r", "g", "b")):
-        ax.quiver(*P, *(20 * R[:, k]), color=c, lw=1)
-    com = np.array([mm * np.asarray(v) for v in pose.com.values()])
-    ax.scatter(com[:, 0], com[:, 1], com[:, 2], color="k", s=8, label="mass centres")
-    ax.set_xlabel("X [mm]")
-    ax.set_ylabel("Y [mm]")
-    ax.set_zlabel("Z [mm]")
-    ax.set_box_aspect((1, 2, 1))
-    z, th, ph = pose.eta
-    ax.set_title(
-        title
-        or f"z = {mm * z:.0f} mm, theta = {np.degrees(th):.1f} deg, phi = {np.degrees(ph):.1f} deg"
-    )
-    ax.legend(fontsize=7, loc="upper left")
-    return fig
 
 
 def plot_parasitic(

@@ -1,0 +1,214 @@
+"""The 3-D drawing of the mechanism at a pose (matplotlib 3-D), from a MechanismGeometry.
+
+``draw_mechanism(ax, geom)`` adds the artists to a 3-D axes and returns them by name
+(tests read their data back); ``plot_mechanism(geom)`` makes the figure. The geometry
+(``pmplan.model.geometry``) is in m; the drawing shows mm.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+from mpl_toolkits.mplot3d import Axes3D
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+from pmplan.model.geometry import BOX_FACES, MechanismGeometry
+
+__all__ = ["MM", "draw_mechanism", "drawing_limits", "plot_mechanism"]
+
+#: Drawing units per metre (the axes show mm).
+MM = 1e3
+LIMB_COLORS = ("C0", "C1", "C2")
+FRAME_COLORS = ("r", "g", "b")
+#: Marker of each joint kind (legend: U cross, R square with its axis, S ball).
+JOINT_STYLE = {
+    "U": {"marker": "X", "s": 55, "label": "U joint (axes Y and u drawn)"},
+    "R": {"marker": "s", "s": 30, "label": "R joint (axis drawn)"},
+    "S": {"marker": "o", "s": 60, "label": "S joint"},
+}
+
+
+def drawing_limits(geom: MechanismGeometry) -> np.ndarray:
+    """(3, 2) axis limits [mm] that hold the rails, the workspace region and the links
+    at any pose of the workspace (so that an animation's axes stay fixed)."""
+    pts = [geom.rails.reshape(-1, 3), geom.workspace.reshape(-1, 3), geom.links.reshape(-1, 3)]
+    allp = MM * np.concatenate(pts)
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    pad = 0.08 * (hi - lo).max()
+    lo, hi = lo - pad, hi + pad
+    lo[2] = min(lo[2], -pad)
+    return np.column_stack([lo, hi])
+
+
+def _segment(ax: Axes3D, seg: np.ndarray, **kw: Any) -> Any:
+    """Plot a polyline (k, 3) [m] in mm; returns the Line3D."""
+    p = MM * np.asarray(seg)
+    return ax.plot(p[:, 0], p[:, 1], p[:, 2], **kw)[0]
+
+
+def draw_mechanism(
+    ax: Axes3D, geom: MechanismGeometry, limits: np.ndarray | None = None, labels: bool = True
+) -> dict[str, list[Any]]:
+    """Draw geom on the 3-D axes ax. Returns the artists by part: "rails", "sliders",
+    "links", "joints" (scatter per joint, A1..B3 in JOINT_KINDS order), "joint_axes",
+    "platform", "frame", "parasitic", "workspace", "forces", "texts".
+
+    limits (3, 2) [mm]: axis limits (default ``drawing_limits(geom)``); labels: the
+    joint letters, the force values and the legend.
+    """
+    l3 = float(np.linalg.norm(geom.links[0, 1] - geom.links[0, 0]))
+    art: dict[str, list[Any]] = {k: [] for k in _PARTS}
+    for i, rail in enumerate(geom.rails):
+        art["rails"].append(_segment(ax, rail, color="0.35", lw=2.5, ls="-", alpha=0.6))
+        end = rail[1] if np.linalg.norm(rail[1]) > np.linalg.norm(rail[0]) else rail[0]
+        if labels:
+            art["texts"].append(
+                ax.text(*(MM * end * 1.04), f"rail {i + 1}", fontsize=7, color="0.3")
+            )
+    for edge in geom.workspace:
+        art["workspace"].append(_segment(ax, edge, color="0.55", lw=0.6))
+    art["workspace"][0].set_label("workspace box: region of P_m")
+    for i, box in enumerate(geom.sliders):
+        faces = [MM * box[list(f)] for f in BOX_FACES]
+        coll = Poly3DCollection(faces, facecolor=LIMB_COLORS[i], edgecolor="k", lw=0.4, alpha=0.5)
+        ax.add_collection3d(coll)
+        art["sliders"].append(coll)
+    for i, link in enumerate(geom.links):
+        art["links"].append(
+            _segment(ax, link, color=LIMB_COLORS[i], lw=3.5, solid_capstyle="round")
+        )
+        art["links"][-1].set_label(f"link {i + 1}")
+    tri = Poly3DCollection([MM * geom.platform], facecolor="0.7", edgecolor="k", lw=1.2, alpha=0.6)
+    ax.add_collection3d(tri)
+    art["platform"].append(tri)
+    _draw_joints(ax, geom, l3, art, labels)
+    for k, c in enumerate(FRAME_COLORS):
+        tip = geom.centre + 0.35 * l3 * geom.frame[:, k]
+        art["frame"].append(_segment(ax, np.stack([geom.centre, tip]), color=c, lw=1.6))
+        if labels:
+            art["texts"].append(ax.text(*(MM * tip), "uvw"[k], color=c, fontsize=8))
+    z_axis = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, geom.centre[2]]])
+    art["parasitic"].append(_segment(ax, z_axis, color="k", lw=0.8, ls="--"))
+    art["parasitic"].append(
+        _segment(ax, geom.parasitic, color="m", lw=2.0, label="parasitic offset (x, y)")
+    )
+    art["parasitic"].append(ax.scatter(*(MM * geom.centre), color="m", s=18, depthshade=False))
+    _draw_forces(ax, geom, art, labels)
+    lim = drawing_limits(geom) if limits is None else limits
+    ax.set_xlim(*lim[0])
+    ax.set_ylim(*lim[1])
+    ax.set_zlim(*lim[2])
+    ax.set_box_aspect(tuple(np.ptp(lim, axis=1)), zoom=1.3)
+    ax.set_xlabel("X [mm]", fontsize=8)
+    ax.set_ylabel("Y [mm]", fontsize=8)
+    ax.set_zlabel("Z [mm]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    x, y = geom.parasitic_xy
+    z, th, ph = geom.eta
+    art["texts"].append(
+        ax.text2D(
+            0.01,
+            0.99,
+            f"z = {MM * z:.1f} mm, theta = {np.degrees(th):.1f} deg, phi = {np.degrees(ph):.1f}"
+            f" deg\nparasitic x = {MM * x:.2f} mm, y = {MM * y:.2f} mm",
+            transform=ax.transAxes,
+            va="top",
+            fontsize=8,
+        )
+    )
+    if labels:
+        ax.legend(fontsize=6.5, loc="upper right", bbox_to_anchor=(1.02, 1.0), framealpha=0.8)
+    return art
+
+
+_PARTS = (
+    "rails",
+    "sliders",
+    "links",
+    "joints",
+    "joint_axes",
+    "platform",
+    "frame",
+    "parasitic",
+    "workspace",
+    "forces",
+    "texts",
+)
+
+
+def _draw_joints(
+    ax: Axes3D, geom: MechanismGeometry, l3: float, art: dict[str, list[Any]], labels: bool
+) -> None:
+    """U, R, S joints: a marker each, their axes as short black segments, a letter."""
+    seen: set[str] = set()
+    for j in geom.joints:
+        if j.kind == "P":
+            continue
+        style = dict(JOINT_STYLE[j.kind])
+        label = style.pop("label")
+        sc = ax.scatter(
+            *(MM * j.position),
+            color="w",
+            edgecolor="k",
+            linewidths=1.0,
+            depthshade=False,
+            zorder=5,
+            label=None if j.kind in seen else label,
+            **style,
+        )
+        seen.add(j.kind)
+        art["joints"].append(sc)
+        for a in j.axes:
+            seg = np.stack([j.position - 0.1 * l3 * a, j.position + 0.1 * l3 * a])
+            art["joint_axes"].append(_segment(ax, seg, color="k", lw=1.2))
+        if labels:
+            art["texts"].append(ax.text(*(MM * j.position + 3.0), f"{j.kind} {j.name}", fontsize=7))
+
+
+def _draw_forces(
+    ax: Axes3D, geom: MechanismGeometry, art: dict[str, list[Any]], labels: bool
+) -> None:
+    """Actuator forces: an arrow along each rail from A_i, its value in N."""
+    if geom.force_arrows is None or geom.f is None:
+        return
+    for i, (tail, head) in enumerate(geom.force_arrows):
+        d = MM * (head - tail)
+        q = ax.quiver(
+            *(MM * tail), *d, color=LIMB_COLORS[i], lw=2.2, arrow_length_ratio=0.25, normalize=False
+        )
+        art["forces"].append(q)
+        if labels:
+            art["texts"].append(
+                ax.text(
+                    *(MM * head + np.array([0.0, 0.0, -12.0])),
+                    f"f{i + 1} = {geom.f[i]:.1f} N",
+                    color=LIMB_COLORS[i],
+                    fontsize=7.5,
+                )
+            )
+
+
+def plot_mechanism(
+    geom: MechanismGeometry,
+    ax: Axes3D | None = None,
+    title: str = "",
+    figsize: tuple[float, float] = (7.5, 6.0),
+) -> Figure:
+    """Figure of the mechanism at one pose (``pmplan.model.geometry.mechanism_geometry``).
+
+    ax: an existing 3-D axes to draw on (default: a new figure); title: above the axes.
+    """
+    if ax is None:
+        fig = plt.figure(figsize=figsize)
+        ax = fig.add_subplot(projection="3d")
+    else:
+        fig = ax.figure
+    draw_mechanism(ax, geom)
+    ax.view_init(elev=24, azim=-50)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig

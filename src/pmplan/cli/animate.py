@@ -62,17 +62,14 @@ def robot_for(csv_path: Path, arg: str | None) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pmplan.plotting.animation import VIDEO_SUFFIXES, animate_trajectory, frame_times
+    from pmplan.plotting.animation import animate_trajectory, check_video_path, frame_times
 
     for name in ("fps", "speed"):
         v = getattr(args, name)
         if not (np.isfinite(v) and v > 0):
             raise ConfigError(f"--{name}", name, v, "must be a positive number")
     out = Path(args.out)
-    if out.suffix.lower() not in VIDEO_SUFFIXES:
-        raise ConfigError(
-            "--out", "suffix", str(out), f"expected one of {', '.join(VIDEO_SUFFIXES)}"
-        )
+    check_video_path(out)
     csv_path = Path(args.trajectory)
     traj = read_trajectory(csv_path)
     n_frames = frame_times(float(traj.t[0]), float(traj.t[-1]), args.fps, args.speed).size

@@ -22,7 +22,13 @@ from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory
 from pmplan.plotting.drawing import LIMB_COLORS, draw_mechanism, drawing_limits
 
-__all__ = ["VIDEO_SUFFIXES", "animate_trajectory", "ffmpeg_executable", "frame_times"]
+__all__ = [
+    "VIDEO_SUFFIXES",
+    "animate_trajectory",
+    "check_video_path",
+    "ffmpeg_executable",
+    "frame_times",
+]
 
 #: File suffixes an animation can be written to.
 VIDEO_SUFFIXES = (".gif", ".mp4")
@@ -48,6 +54,12 @@ def ffmpeg_executable() -> str | None:
         return str(imageio_ffmpeg.get_ffmpeg_exe())
     except (ImportError, RuntimeError):
         return shutil.which("ffmpeg")
+
+
+def check_video_path(path: str | Path) -> None:
+    """ConfigError (naming --out and path) unless an animation can be written to path:
+    a .gif, or a .mp4 with ffmpeg available."""
+    _writer(Path(path), 1)
 
 
 def _writer(path: Path, fps: int) -> tuple[PillowWriter | FFMpegWriter, str | None]:

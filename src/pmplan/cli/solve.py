@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
+from pmplan.errors import ConfigError
 from pmplan.io.csvfile import write_csv
 from pmplan.io.output import atomic_output_dir, write_json
 from pmplan.planning.problem_file import load_problem
+
+#: Iterations between two progress lines by default.
+PROGRESS_EVERY = 10
 
 
 def register(sub) -> None:
@@ -14,7 +19,17 @@ def register(sub) -> None:
     p.add_argument("problem", help="problem file (TOML), see problems/README.md")
     p.add_argument("--out", default=None, help="output directory (default results/<problem name>)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
-    p.add_argument("--quiet", action="store_true", help="do not print IPOPT's progress")
+    talk = p.add_mutually_exclusive_group()
+    talk.add_argument(
+        "--verbose", action="store_true", help="show IPOPT's own log instead of the progress lines"
+    )
+    talk.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument(
+        "--every",
+        type=int,
+        default=PROGRESS_EVERY,
+        help=f"iterations between progress lines (default {PROGRESS_EVERY})",
+    )
     p.set_defaults(func=run)
 
 
@@ -33,14 +48,28 @@ def write_result(result, problem, out: Path, force: bool) -> None:
 
 
 def run(args) -> int:
-    from pmplan.planning.planner import solve
+    """Solve, write, report; with --quiet, warnings are silenced too (nothing but errors)."""
+    with warnings.catch_warnings():
+        if args.quiet:
+            warnings.simplefilter("ignore")
+        return _run(args)
 
+
+def _run(args) -> int:
+    from pmplan.planning.planner import solve
+    from pmplan.planning.progress import ProgressPrinter
+
+    if args.every < 1:
+        raise ConfigError("--every", "every", args.every, "must be a positive number of iterations")
     problem = load_problem(args.problem)
     out = Path(args.out) if args.out else Path("results") / problem.name
     if out.exists() and not args.force:
         raise FileExistsError(f"{out}: exists; pass --force to overwrite it")
-    result = solve(problem, verbose=not args.quiet)
+    progress = None if (args.quiet or args.verbose) else ProgressPrinter(every=args.every)
+    result = solve(problem, verbose=args.verbose, progress=progress)
     write_result(result, problem, out, args.force)
+    if args.quiet:
+        return 0
     v = result.verification
     pk = result.peak_forces
     print(

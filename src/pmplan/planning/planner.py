@@ -19,6 +19,7 @@ import numpy as np
 from pmplan.errors import PoseError, SolveError, VerificationError
 from pmplan.motion.trajectory import Trajectory, motion_columns
 from pmplan.planning.problem import Problem
+from pmplan.planning.progress import ProgressCallback
 from pmplan.planning.transcription import CollocationNLP, RawSolution, build, lagrange_matrix
 
 
@@ -223,20 +224,26 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
 
 
 def solve(
-    problem: Problem, verbose: bool = False, raise_on_failure: bool = True, extra=None
+    problem: Problem,
+    verbose: bool = False,
+    raise_on_failure: bool = True,
+    extra=None,
+    progress: ProgressCallback | None = None,
 ) -> Result:
     """Build, solve and verify. Raises SolveError (IPOPT failed) or VerificationError
     (a limit or tolerance exceeded on the dense grid) unless raise_on_failure is False.
 
-    verbose: print IPOPT's progress; extra: the deformation point function, if the
-    objective needs one (by default taken from pmplan.analysis.reactions when it is needed).
+    verbose: print IPOPT's log; progress: called with an IterationInfo after every IPOPT
+    iteration (e.g. ``pmplan.planning.progress.ProgressPrinter()``); extra: the
+    deformation point function, if the objective needs one (by default taken from
+    pmplan.analysis.reactions when it is needed).
     """
     if extra is None and any(k.startswith("deformation") for k in problem.objective):
         from pmplan.analysis.reactions import deformation_point_function
 
         extra = deformation_point_function(problem.robot, problem.compatibility)
     nlp = build(problem, extra=extra)
-    raw = nlp.solve(verbose=verbose)
+    raw = nlp.solve(verbose=verbose, progress=progress)
     traj, ver = verify(nlp, raw)
     result = Result(
         name=problem.name,

@@ -37,6 +37,7 @@ import numpy as np
 from pmplan.motion.trajectory import quintic
 from pmplan.planning.compiled import compiled
 from pmplan.planning.problem import Problem
+from pmplan.planning.progress import ProgressCallback, iteration_callback_options
 
 #: Smoothing of |f_i q_i_d| in the energy objective, relative to its scale.
 ENERGY_SMOOTHING = 1e-3
@@ -155,8 +156,9 @@ class CollocationNLP:
         """Number of constraints (equalities and inequalities)."""
         return int(self.lbg.size)
 
-    def solve(self, verbose: bool = False) -> RawSolution:
-        """Run IPOPT from x0. verbose: print IPOPT's progress."""
+    def solve(self, verbose: bool = False, progress: ProgressCallback | None = None) -> RawSolution:
+        """Run IPOPT from x0. verbose: print IPOPT's log; progress: called with an
+        IterationInfo after every iteration (pmplan.planning.progress)."""
         opts = {
             "ipopt.print_level": 5 if verbose else 0,
             "print_time": False,
@@ -172,6 +174,9 @@ class CollocationNLP:
         }
         opts.update({f"ipopt.{k}": v for k, v in self.ipopt_options.items()})
         opts.update(self.derivatives)
+        if progress is not None:
+            bounds = (self.lbx, self.ubx, self.lbg, self.ubg)
+            opts.update(iteration_callback_options(progress, self.nlp, *bounds))
         solver = ca.nlpsol("pmplan_ocp", "ipopt", self.nlp, opts)
         t0 = time.perf_counter()
         sol = solver(x0=self.x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)

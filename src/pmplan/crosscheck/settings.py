@@ -10,6 +10,7 @@ from typing import Any
 
 from pmplan.crosscheck.assembly import EngineModel
 from pmplan.crosscheck.backend import CrosscheckError, load_exudyn, quiet_stdout
+from pmplan.terminal import progress_bar
 
 __all__ = ["EngineSettings", "simulate", "simulation_settings", "step_count"]
 
@@ -107,10 +108,21 @@ def simulate(
     """Assemble model and integrate it over [t0, t1] [s] in n_steps uniform steps.
 
     quiet: silence Exudyn's console output. Raises CrosscheckError if the solver fails.
+    On a terminal, a progress bar counts the steps (``pmplan.terminal``).
     """
     exu, _, _ = load_exudyn()
     ss = simulation_settings(exu, settings, t0, t1, n_steps)
-    with quiet_stdout() if quiet else contextlib.nullcontext():
+    with (
+        quiet_stdout() if quiet else contextlib.nullcontext(),
+        progress_bar(n_steps, "Exudyn", unit="step") as bar,
+    ):
+        if not bar.disable:  # a Python call per step only when a bar is shown
+
+            def step(mbs: object, t: float) -> bool:
+                bar.update(1)
+                return True
+
+            model.mbs.SetPreStepUserFunction(step)
         model.mbs.Assemble()
         ok = model.mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
     if not ok:

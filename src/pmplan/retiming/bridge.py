@@ -29,6 +29,7 @@ from pmplan.model.robot import Robot
 from pmplan.motion.path import GeometricPath
 from pmplan.retiming.coefficients import PathCoefficients
 from pmplan.retiming.limits import RetimeLimits
+from pmplan.terminal import progress_bar
 
 __all__ = [
     "ActuatorForceConstraint",
@@ -160,6 +161,22 @@ class ToppraSolution:
     model_seconds: float
 
 
+def _count_stages(algo: Any, bar: Any) -> None:
+    """Advance bar once per stage of toppra's backward (controllable sets) and forward
+    passes, by wrapping TOPPRA's _one_step and _forward_step (toppra 0.6; if a version
+    lacks them, the bar just does not move)."""
+    for name in ("_one_step", "_forward_step"):
+        fn = getattr(algo, name, None)
+        if fn is None:
+            continue
+
+        def counted(*args: Any, _fn: Any = fn, **kw: Any) -> Any:
+            bar.update(1)
+            return _fn(*args, **kw)
+
+        setattr(algo, name, counted)
+
+
 def solve_parameterization(
     robot: Robot, path: GeometricPath, limits: RetimeLimits, grid: np.ndarray,
     co: PathCoefficients, batch_model: bool = True,
@@ -167,7 +184,8 @@ def solve_parameterization(
     """TOPP-RA from rest to rest along path under limits, on the gridpoints grid (N+1,).
 
     co: the path coefficients on grid; batch_model=False lets toppra's own
-    SecondOrderConstraint call the inverse dynamics 3 times per gridpoint.
+    SecondOrderConstraint call the inverse dynamics 3 times per gridpoint. A progress
+    bar counts the stages of both passes on a terminal (``pmplan.terminal``).
     """
     constraints: list[Any] = []
     force = None
@@ -185,7 +203,10 @@ def solve_parameterization(
         solver_wrapper="seidel",
         parametrizer="ParametrizeConstAccel",
     )
-    s_dd_grid, s_d_grid, _, K = algo.compute_parameterization(0.0, 0.0, return_data=True)
+    with progress_bar(2 * (grid.size - 1), "TOPP-RA", unit="stage") as bar:
+        if not bar.disable:
+            _count_stages(algo, bar)
+        s_dd_grid, s_d_grid, _, K = algo.compute_parameterization(0.0, 0.0, return_data=True)
     return ToppraSolution(
         s_dd_grid=s_dd_grid,
         s_d_grid=s_d_grid,

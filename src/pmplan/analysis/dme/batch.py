@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike
 
 from pmplan.analysis.dme.ellipsoids import W_SINGULAR, dme_functions
 from pmplan.model.robot import SINGULAR_RCOND, Robot
+from pmplan.terminal import progress_bar
 
 __all__ = [
     "JIT_MIN_POINTS",
@@ -117,14 +118,16 @@ def _run_chunks(robot: Robot, pts: np.ndarray, chunk: int, workers: int, jit: bo
     _, buf, trigger = _mapped(robot, chunk, workers, jit)
     out = np.empty((n_chunks * chunk, _STACK))  # column-major (15, n): row k is pose k
     block = np.empty((chunk, 3))
-    for c in range(n_chunks):
-        s, e = c * chunk, min((c + 1) * chunk, n)
-        block[: e - s] = pts[s:e]
-        block[e - s :] = pts[s]  # pad the last chunk with its first point
-        res = out[c * chunk : (c + 1) * chunk]
-        buf.set_arg(0, block.data)  # type: ignore[call-arg]  # size defaults to the view's
-        buf.set_res(0, res.data)  # type: ignore[call-arg]
-        trigger()
+    with progress_bar(n, "DME", unit="pose") as bar:  # on a terminal only
+        for c in range(n_chunks):
+            s, e = c * chunk, min((c + 1) * chunk, n)
+            block[: e - s] = pts[s:e]
+            block[e - s :] = pts[s]  # pad the last chunk with its first point
+            res = out[c * chunk : (c + 1) * chunk]
+            buf.set_arg(0, block.data)  # type: ignore[call-arg]  # size defaults to the view's
+            buf.set_res(0, res.data)  # type: ignore[call-arg]
+            trigger()
+            bar.update(e - s)
     return out[:n]
 
 

@@ -9,8 +9,8 @@ CELLS = [
         "md",
         """# 01 - The model of the 2PUR-PSR
 
-The closed-form model of `pmplan` (conventions of `MODEL.md`): the mechanism at a pose,
-its parasitic motion over the workspace, and the actuator forces along the paper's
+The closed-form model of `pmplan` (conventions of `MODEL.md`): the mechanism at a pose
+(with a pose slider), its parasitic motion over the workspace, and the actuator forces along the paper's
 trajectory (49), with the independent Lagrange formulation beside the NOC closed form.""",
     ),
     (
@@ -20,7 +20,10 @@ trajectory (49), with the independent Lagrange formulation beside the NOC closed
 import numpy as np
 import matplotlib.pyplot as plt
 
-from pmplan import Robot
+import ipywidgets as widgets
+
+from pmplan import PoseError, Robot
+from pmplan.model.geometry import mechanism_geometry
 from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.plotting import plot_forces, plot_mechanism, plot_parasitic
 from pmplan.model.lagrange import lagrange_inverse_dynamics
@@ -35,14 +38,73 @@ with warnings.catch_warnings():
 physical = Robot.preset("physical")
 robot""",
     ),
-    ("md", "## The mechanism\n\nTwo poses: the workspace centre and the start of (49)."),
+    (
+        "md",
+        """## The mechanism
+
+Two poses: the workspace centre and the start of (49). Drawn: the rails, the sliders (P
+joints) at q_i, the links with their U, R and S joints (U: both axes, R: its axis), the
+platform with its frame u, v, w, the parasitic offset from (0, 0, z) to P_m, the static
+actuator forces (those that hold the robot at rest there) as arrows along the rails, and
+the workspace box as the region the platform centre P_m sweeps over it (grey).""",
+    ),
     (
         "code",
-        """fig = plt.figure(figsize=(11, 5))
+        """fig = plt.figure(figsize=(13, 5.5))
 for k, eta in enumerate([robot.params.workspace.centre, paper_trajectory(2).eta[0]]):
-    pose = robot.inverse_kinematics(eta)
-    plot_mechanism(pose, ax=fig.add_subplot(1, 2, k + 1, projection="3d"))
-    print(f"eta = {eta}: q = {1e3 * pose.q} mm, P_m = {1e3 * pose.position} mm")""",
+    geom = mechanism_geometry(robot, eta, f=robot.static_forces(eta))
+    plot_mechanism(geom, ax=fig.add_subplot(1, 2, k + 1, projection="3d"))
+    x, y = geom.parasitic_xy
+    print(f"eta = {eta}: q = {1e3 * geom.q} mm, parasitic x, y = {1e3 * x:.2f}, {1e3 * y:.2f} mm")""",
+    ),
+    (
+        "md",
+        """### Any pose
+
+Move the sliders (SI units: m, rad; the box of the robot file). A pose that cannot be
+reached or is singular is named instead of drawn.""",
+    ),
+    (
+        "code",
+        """from IPython.display import display
+
+ws = robot.params.workspace
+
+
+def pose_figure(eta):
+    geom = mechanism_geometry(robot, eta, f=robot.static_forces(eta))
+    fig = plot_mechanism(geom, title="static actuator forces")
+    plt.close(fig)  # shown through the display handle below, once
+    return fig
+
+
+def slider(name, lo, hi, step):
+    return widgets.FloatSlider(
+        value=0.5 * (lo + hi), min=lo, max=hi, step=step, description=name,
+        readout_format=".3f", continuous_update=False,
+    )
+
+
+sliders = [
+    slider("z [m]", *ws.z, 0.001),
+    slider("theta [rad]", *ws.theta, 0.005),
+    slider("phi [rad]", *ws.phi, 0.005),
+]
+view = display(display_id=True)
+
+
+def redraw(change=None):
+    eta = np.array([s.value for s in sliders])
+    try:
+        view.update(pose_figure(eta))
+    except PoseError as exc:  # unreachable or singular: say which
+        view.update(str(exc))
+
+
+for s in sliders:
+    s.observe(redraw, names="value")
+display(widgets.HBox(sliders))
+redraw()""",
     ),
     (
         "md",

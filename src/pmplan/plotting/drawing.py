@@ -67,7 +67,7 @@ def draw_mechanism(
         end = rail[1] if np.linalg.norm(rail[1]) > np.linalg.norm(rail[0]) else rail[0]
         if labels:
             art["texts"].append(
-                ax.text(*(MM * end * 1.04), f"rail {i + 1}", fontsize=7, color="0.3")
+                ax.text(*(MM * end * 1.1), f"rail {i + 1}", fontsize=7, color="0.3")
             )
     for edge in geom.workspace:
         art["workspace"].append(_segment(ax, edge, color="0.55", lw=0.6))
@@ -102,7 +102,7 @@ def draw_mechanism(
     ax.set_xlim(*lim[0])
     ax.set_ylim(*lim[1])
     ax.set_zlim(*lim[2])
-    ax.set_box_aspect(tuple(np.ptp(lim, axis=1)), zoom=1.3)
+    ax.set_box_aspect(tuple(np.ptp(lim, axis=1)), zoom=1.2)
     ax.set_xlabel("X [mm]", fontsize=8)
     ax.set_ylabel("Y [mm]", fontsize=8)
     ax.set_zlabel("Z [mm]", fontsize=8)

@@ -157,6 +157,9 @@ def _command_cases(work: Path) -> dict[str, list[str]]:
         ],  # fmt: skip
         "retime": ["retime", str(retime_file), "--gridpoints", "50", "--out", "out/retime"],
         "crosscheck": ["crosscheck", "--robot", "paper", "--out", "out/crosscheck"],
+        "show": ["show", "--robot", "paper", "--pose", "0.05,0.1,-0.05", "--out", "out/pose.png"],
+        # after "forces" (dicts keep their order): animates its CSV, 3 frames
+        "animate": ["animate", "out/forces/forces.csv", "--fps", "4", "--out", "out/motion.gif"],
     }
 
 

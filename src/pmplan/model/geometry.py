@@ -21,8 +21,9 @@ tests compare with the model's joint positions.
 
 from __future__ import annotations
 
+import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -125,8 +126,22 @@ def workspace_edges(robot: Robot, samples: int = EDGE_SAMPLES) -> np.ndarray:
     return _workspace_edges(robot, samples).copy()
 
 
-@lru_cache(maxsize=16)
+#: Per-robot results that depend on its file only (robot -> key -> array), dropped with it.
+_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple, np.ndarray]] = weakref.WeakKeyDictionary()
+
+
+def _cached(robot: Robot, key: tuple, make: Callable[[], np.ndarray]) -> np.ndarray:
+    per_robot = _CACHE.setdefault(robot, {})
+    if key not in per_robot:
+        per_robot[key] = make()
+    return per_robot[key]
+
+
 def _workspace_edges(robot: Robot, samples: int) -> np.ndarray:
+    return _cached(robot, ("edges", samples), lambda: _make_workspace_edges(robot, samples))
+
+
+def _make_workspace_edges(robot: Robot, samples: int) -> np.ndarray:
     ws = robot.params.workspace
     lo, hi = ws.lower, ws.upper
     s = np.linspace(0.0, 1.0, samples)
@@ -154,8 +169,11 @@ def rail_extents(robot: Robot, margin: float | None = None) -> np.ndarray:
     return _rail_extents(robot, margin).copy()
 
 
-@lru_cache(maxsize=16)
 def _rail_extents(robot: Robot, margin: float | None) -> np.ndarray:
+    return _cached(robot, ("rails", margin), lambda: _make_rail_extents(robot, margin))
+
+
+def _make_rail_extents(robot: Robot, margin: float | None) -> np.ndarray:
     ws = robot.params.workspace
     axes = [np.linspace(a, b, STROKE_GRID) for a, b in (ws.z, ws.theta, ws.phi)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)

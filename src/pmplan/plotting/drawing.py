@@ -62,6 +62,28 @@ def draw_mechanism(
     """
     l3 = float(np.linalg.norm(geom.links[0, 1] - geom.links[0, 0]))
     art: dict[str, list[Any]] = {k: [] for k in _PARTS}
+    _draw_bodies(ax, geom, art, labels)
+    _draw_joints(ax, geom, l3, art, labels)
+    for k, c in enumerate(FRAME_COLORS):
+        tip = geom.centre + 0.35 * l3 * geom.frame[:, k]
+        art["frame"].append(_segment(ax, np.stack([geom.centre, tip]), color=c, lw=1.6))
+        if labels:
+            art["texts"].append(ax.text(*(MM * tip), "uvw"[k], color=c, fontsize=8))
+    z_axis = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, geom.centre[2]]])
+    art["parasitic"].append(_segment(ax, z_axis, color="k", lw=0.8, ls="--"))
+    art["parasitic"].append(
+        _segment(ax, geom.parasitic, color="m", lw=2.0, label="parasitic offset (x, y)")
+    )
+    art["parasitic"].append(ax.scatter(*(MM * geom.centre), color="m", s=18, depthshade=False))
+    _draw_forces(ax, geom, art, labels)
+    _set_axes(ax, geom, drawing_limits(geom) if limits is None else limits, art, labels)
+    return art
+
+
+def _draw_bodies(
+    ax: Axes3D, geom: MechanismGeometry, art: dict[str, list[Any]], labels: bool
+) -> None:
+    """Rails, the workspace region, sliders, links, the platform."""
     for i, rail in enumerate(geom.rails):
         art["rails"].append(_segment(ax, rail, color="0.35", lw=2.5, ls="-", alpha=0.6))
         end = rail[1] if np.linalg.norm(rail[1]) > np.linalg.norm(rail[0]) else rail[0]
@@ -85,20 +107,12 @@ def draw_mechanism(
     tri = Poly3DCollection([MM * geom.platform], facecolor="0.7", edgecolor="k", lw=1.2, alpha=0.6)
     ax.add_collection3d(tri)
     art["platform"].append(tri)
-    _draw_joints(ax, geom, l3, art, labels)
-    for k, c in enumerate(FRAME_COLORS):
-        tip = geom.centre + 0.35 * l3 * geom.frame[:, k]
-        art["frame"].append(_segment(ax, np.stack([geom.centre, tip]), color=c, lw=1.6))
-        if labels:
-            art["texts"].append(ax.text(*(MM * tip), "uvw"[k], color=c, fontsize=8))
-    z_axis = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, geom.centre[2]]])
-    art["parasitic"].append(_segment(ax, z_axis, color="k", lw=0.8, ls="--"))
-    art["parasitic"].append(
-        _segment(ax, geom.parasitic, color="m", lw=2.0, label="parasitic offset (x, y)")
-    )
-    art["parasitic"].append(ax.scatter(*(MM * geom.centre), color="m", s=18, depthshade=False))
-    _draw_forces(ax, geom, art, labels)
-    lim = drawing_limits(geom) if limits is None else limits
+
+
+def _set_axes(
+    ax: Axes3D, geom: MechanismGeometry, lim: np.ndarray, art: dict[str, list[Any]], labels: bool
+) -> None:
+    """Limits lim (3, 2) [mm], equal scales, axis labels, the pose text, the legend."""
     ax.set_xlim(*lim[0])
     ax.set_ylim(*lim[1])
     ax.set_zlim(*lim[2])
@@ -122,7 +136,6 @@ def draw_mechanism(
     )
     if labels:
         ax.legend(fontsize=6.5, loc="upper right", bbox_to_anchor=(1.02, 1.0), framealpha=0.8)
-    return art
 
 
 _PARTS = (

@@ -160,6 +160,9 @@ def _command_cases(work: Path) -> dict[str, list[str]]:
         "codegen": ["codegen", "--robot", "paper", "--out", "out/codegen"],
         "export": ["export", "out/solve", "--rate", "100", "--out", "out/setpoints.csv"],
         "track": ["track", "out/solve", "--step", "2e-3", "--no-compare", "--out", "out/track"],
+        "show": ["show", "--robot", "paper", "--pose", "0.05,0.1,-0.05", "--out", "out/pose.png"],
+        # after "forces" (dicts keep their order): animates its CSV, 3 frames
+        "animate": ["animate", "out/forces/forces.csv", "--fps", "4", "--out", "out/motion.gif"],
     }
 
 

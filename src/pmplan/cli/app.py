@@ -21,6 +21,8 @@ COMMANDS = (
     "retime",
     "crosscheck",
     "reactions",
+    "show",
+    "animate",
     "codegen",
     "export",
     "track",

@@ -37,6 +37,14 @@ class SingularPoseError(PoseError):
     """A pose where dq/deta is singular (the actuators cannot control the platform)."""
 
 
+class OutputError(PmplanError, OSError):
+    """An output cannot be written where asked (bad name, unwritable or occupied place)."""
+
+
+class NonFiniteError(PmplanError, ArithmeticError):
+    """A result holds nan or an infinity: nothing is written."""
+
+
 class SolveError(PmplanError, RuntimeError):
     """An optimal-control or retiming solve failed, or its verification did not pass."""
 

@@ -19,7 +19,12 @@ import warnings
 
 import numpy as np
 
-from pmplan.analysis.reactions import COMPATIBILITY, JOINT_NAMES, solve_reactions
+from pmplan.analysis.reactions import (
+    COMPATIBILITY,
+    DEFAULT_COMPATIBILITY,
+    JOINT_NAMES,
+    solve_reactions,
+)
 from pmplan.cli.common import add_robot_argument, robot_path, trajectory_from_args
 from pmplan.io.csvfile import write_csv
 from pmplan.io.output import atomic_output_dir, write_json
@@ -40,9 +45,10 @@ def register(sub) -> None:
     p.add_argument(
         "--compatibility",
         choices=COMPATIBILITY,
-        default="paper",
-        help="paper: eqs. (42)-(43), equal deflection and twist (default); "
-        "energy: complementary energy stationary in the redundant modes",
+        default=DEFAULT_COMPATIBILITY,
+        help="energy: complementary energy stationary in the redundant modes (default, as "
+        "in problem files and trajectory.csv of pmplan solve); paper: eqs. (42)-(43), equal "
+        "deflection and twist (singular on the paper's trajectory at t = 0.4415 s)",
     )
     p.add_argument("--out", default="results/reactions", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")

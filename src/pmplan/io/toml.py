@@ -1,26 +1,70 @@
-"""TOML files (robot, problem and study files): read, with one-line errors."""
+"""TOML files (robot, problem and study files): read, with one-line errors.
+
+Beyond TOML's own grammar, a pmplan input file is checked for what no pmplan key
+accepts and what would break a reader later: nesting deeper than ``MAX_DEPTH``,
+integers beyond the range of a float, non-finite floats (nan, inf) and NUL or other
+control characters in strings. Each is a ConfigError naming the file, the key (dotted,
+with list indices) and the value.
+"""
 
 from __future__ import annotations
 
+import math
+import sys
 import tomllib
 from pathlib import Path
+from typing import Any
 
 from pmplan.errors import ConfigError
+from pmplan.io.files import read_text
 
-__all__ = ["read_toml"]
+__all__ = ["MAX_DEPTH", "read_toml"]
+
+#: The deepest nesting of tables and arrays in any pmplan file (path.waypoints: 3).
+MAX_DEPTH = 8
+
+#: The largest magnitude an integer literal may have: beyond it float(x) overflows.
+_MAX_INT = int(sys.float_info.max)
 
 
-def read_toml(path: Path, kind: str) -> dict:
-    """The parsed TOML file; ConfigError if it is missing, a directory or not TOML.
+def read_toml(path: Path, kind: str) -> dict[str, Any]:
+    """The parsed TOML file; ConfigError if it is unreadable, not TOML, or holds a value
+    no pmplan file accepts (module docstring).
 
     kind: what the file should be ("robot", "problem"), for the message.
     """
+    text = read_text(Path(path), kind)
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(path, "<file>", str(path), f"no such {kind} file") from None
-    except IsADirectoryError:
-        raise ConfigError(path, "<file>", str(path), f"is a directory, not a {kind} file") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(path, "<file>", str(path), f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(
+            path, "<file>", str(path), f"nested too deeply (at most {MAX_DEPTH} levels)"
+        ) from None
+    _check_values(Path(path), "", data, 0)
+    return data
+
+
+def _check_values(path: Path, key: str, value: Any, depth: int) -> None:
+    """ConfigError for the first value that no pmplan key accepts (module docstring)."""
+    if depth > MAX_DEPTH:
+        raise ConfigError(path, key, "...", f"nested too deeply (at most {MAX_DEPTH} levels)")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_values(path, f"{key}.{k}" if key else str(k), v, depth + 1)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _check_values(path, f"{key}[{i}]", v, depth + 1)
+    elif isinstance(value, bool):
+        return
+    elif isinstance(value, int):
+        if abs(value) > _MAX_INT:
+            shown = f"{str(value)[:12]}... ({len(str(abs(value)))} digits)"
+            raise ConfigError(path, key, shown, "an integer beyond the range of a float")
+    elif isinstance(value, float):
+        if not math.isfinite(value):
+            raise ConfigError(path, key, value, "expected a finite number")
+    elif isinstance(value, str):
+        if any(ord(c) < 32 and c not in "\t\n" or ord(c) == 127 for c in value):
+            raise ConfigError(path, key, value, "a string holds a NUL or other control character")

@@ -116,6 +116,7 @@ class Problem:
     path (pmplan.motion.path.GeometricPath) that eta must follow, eta = path(s);
     compatibility: how the deformation objectives settle the over-constraint
     ("energy", regular everywhere, or "paper", eqs. 42-43; see pmplan.analysis.reactions).
+    Validated on construction (``pmplan.planning.validate``): a bad value raises ConfigError.
     """
 
     robot: Robot
@@ -132,3 +133,10 @@ class Problem:
     compatibility: str = "energy"
     name: str = "problem"
     source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        """Validate on construction (also after dataclasses.replace): ConfigError naming
+        the source, key and value (``pmplan.planning.validate``)."""
+        from pmplan.planning.validate import validate_problem
+
+        validate_problem(self)

@@ -8,12 +8,15 @@ the key and the value (``ConfigError``).
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
-from pmplan.errors import ConfigError, PoseError
+from pmplan.analysis.reactions import DEFAULT_COMPATIBILITY
+from pmplan.errors import ConfigError
+from pmplan.io.files import check_file_name
 from pmplan.io.toml import read_toml
 from pmplan.model.presets import PRESETS, robot_file
 from pmplan.model.robot import Robot
@@ -26,6 +29,7 @@ from pmplan.planning.problem import (
     TranscriptionOptions,
     VerifyOptions,
 )
+from pmplan.planning.validate import MIN_INTERVALS, check_trajectory_poses
 
 _TOP = {"robot", "name", "description", "horizon", "start", "end", "objective", "limits",
         "transcription", "ipopt", "verify", "path"}  # fmt: skip
@@ -58,7 +62,7 @@ class _Reader:
     def __init__(self, path: Path):
         self.path = path
 
-    def fail(self, key: str, value: Any, reason: str):
+    def fail(self, key: str, value: Any, reason: str) -> NoReturn:
         raise ConfigError(self.path, key, value, reason)
 
     def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
@@ -101,73 +105,40 @@ class _Reader:
 
 
 def load_problem(path: str | Path) -> Problem:
-    """Read, validate and build the Problem of a problem file (ConfigError if bad)."""
+    """Read, validate and build the Problem of a problem file (ConfigError if bad).
+
+    This reads and type-checks the keys; the Problem checks itself on construction
+    (ranges, poses, solver options: ``pmplan.planning.validate``).
+    """
     path = Path(path)
     rd = _Reader(path)
     data = read_toml(path, "problem")
     for key in data:
         if key not in _TOP:
             rd.fail(key, data[key], f"unknown key (known: {', '.join(sorted(_TOP))})")
-
-    if "robot" not in data:
-        rd.fail(
-            "robot",
-            None,
-            "missing key: a preset name or the robot file, relative to the problem file",
-        )
-    if not isinstance(data["robot"], str):
-        rd.fail("robot", data["robot"], "expected a file name or a preset name (string)")
-    robot_path = robot_file(data["robot"], base=path.parent).resolve()
-    if not robot_path.is_file():
-        rd.fail(
-            "robot",
-            data["robot"],
-            f"no such robot file ({robot_path}) and no preset of that name ({', '.join(PRESETS)})",
-        )
-    robot = Robot.from_file(robot_path)
+    robot = _robot(rd, data, path)
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             rd.fail(key, data[key], "expected a string")
+    name = data.get("name", path.stem)
+    why = check_file_name(name)
+    if why:
+        rd.fail("name", name, f"{why} (it names the result directory)")
 
     horizon = _horizon(rd, rd.table(data, "horizon"))
     limits = _limits(rd, rd.table(data, "limits"), robot)
     objective_table = rd.table(data, "objective")
     objective, weights = _objective(rd, objective_table, horizon)
-    compat = objective_table.get("compatibility", "energy")
+    compat = objective_table.get("compatibility", DEFAULT_COMPATIBILITY)
     if compat not in ("energy", "paper"):
         rd.fail("objective.compatibility", compat, 'expected "energy" or "paper"')
     transcription = _transcription(rd, rd.table(data, "transcription"), data.get("ipopt", {}))
     verify = _verify(rd, rd.table(data, "verify"))
-    path_obj, gridpoints = _path(rd, rd.table(data, "path"), path)
-
-    start = _boundary(rd, rd.table(data, "start"), "start", robot, limits, path_obj, 0.0)
-    end = _boundary(rd, rd.table(data, "end"), "end", robot, limits, path_obj, 1.0)
+    path_obj, gridpoints = _path(rd, rd.table(data, "path"), path, robot)
+    start = _boundary(rd, rd.table(data, "start"), "start", path_obj, 0.0)
+    end = _boundary(rd, rd.table(data, "end"), "end", path_obj, 1.0)
     if path_obj is not None and "time" in objective and not horizon.free:
         rd.fail("horizon.duration", horizon.duration, 'a time objective needs duration = "free"')
-    if limits.f_max is not None:
-        for which, b in (("start", start), ("end", end)):
-            if not np.any(b.eta_d) and not np.any(b.eta_dd):
-                fs = robot.static_forces(b.eta)
-                if np.any(np.abs(fs) > limits.f_max):
-                    rd.fail(
-                        "limits.f_max",
-                        limits.f_max.tolist(),
-                        f"below the static force {np.round(fs, 2).tolist()} N that holds the "
-                        f"{which} pose at rest: no trajectory exists",
-                    )
-    if compat == "paper" and any(k.startswith("deformation") for k in objective):
-        from pmplan.analysis.reactions import deformation_point_function
-
-        fn = deformation_point_function(robot, "paper")
-        dets = [float(fn(b.eta, b.eta_d, b.eta_dd)[1]) for b in (start, end)]
-        if dets[0] * dets[1] <= 0:
-            rd.fail(
-                "objective.compatibility",
-                compat,
-                "the paper's compatibility conditions are singular between the start and "
-                f"end poses (their determinant goes from {dets[0]:.3g} to {dets[1]:.3g}): "
-                'no trajectory avoids the pole; use "energy"',
-            )
     return Problem(
         compatibility=compat,
         robot=robot,
@@ -181,9 +152,29 @@ def load_problem(path: str | Path) -> Problem:
         verify=verify,
         path=path_obj,
         gridpoints=gridpoints,
-        name=data.get("name", path.stem),
+        name=name,
         source=str(path),
     )
+
+
+def _robot(rd: _Reader, data: dict[str, Any], path: Path) -> Robot:
+    """The robot the file names (a preset or a file relative to the problem file)."""
+    if "robot" not in data:
+        rd.fail(
+            "robot",
+            None,
+            "missing key: a preset name or the robot file, relative to the problem file",
+        )
+    if not isinstance(data["robot"], str) or not data["robot"]:
+        rd.fail("robot", data["robot"], "expected a file name or a preset name (string)")
+    robot_path = Path(os.path.abspath(robot_file(data["robot"], base=path.parent)))
+    if not (robot_path.exists() or robot_path.is_symlink()):
+        rd.fail(
+            "robot",
+            data["robot"],
+            f"no such robot file ({robot_path}) and no preset of that name ({', '.join(PRESETS)})",
+        )
+    return Robot.from_file(robot_path)
 
 
 def _horizon(rd: _Reader, t: dict) -> Horizon:
@@ -268,7 +259,9 @@ def _transcription(rd: _Reader, t: dict, ipopt: Any) -> TranscriptionOptions:
         rd.fail("transcription.check_midpoints", mid, "expected true or false")
     return TranscriptionOptions(
         check_midpoints=mid,
-        intervals=rd.integer("transcription.intervals", t.get("intervals", 50), 2, 2000),
+        intervals=rd.integer(
+            "transcription.intervals", t.get("intervals", 50), MIN_INTERVALS, 2000
+        ),
         degree=rd.integer("transcription.degree", t.get("degree", 3), 1, 9),
         scheme=scheme,
         ipopt=dict(ipopt),
@@ -283,7 +276,8 @@ def _verify(rd: _Reader, t: dict) -> VerifyOptions:
     )
 
 
-def _path(rd: _Reader, t: dict, problem_path: Path):
+def _path(rd: _Reader, t: dict[str, Any], problem_path: Path, robot: Robot) -> tuple[Any, int]:
+    """(GeometricPath or None, gridpoints) of the [path] table."""
     if not t:
         return None, 200
     gridpoints = rd.integer("path.gridpoints", t.get("gridpoints", 200), 2, 100000)
@@ -297,40 +291,33 @@ def _path(rd: _Reader, t: dict, problem_path: Path):
         if not isinstance(wp, list) or len(wp) < 2:
             rd.fail("path.waypoints", wp, "expected a list of at least 2 poses [z, theta, phi]")
         pts = np.array([rd.vec3(f"path.waypoints[{i}]", p) for i, p in enumerate(wp)])
-        return GeometricPath.from_waypoints(pts), gridpoints
-    if not isinstance(t["trajectory"], str):
+        try:
+            return GeometricPath.from_waypoints(pts), gridpoints
+        except ValueError as exc:
+            rd.fail("path.waypoints", pts.tolist(), str(exc))
+    if not isinstance(t["trajectory"], str) or not t["trajectory"]:
         rd.fail("path.trajectory", t["trajectory"], "expected a file name (string)")
     from pmplan.io.csvfile import read_trajectory
 
-    traj = read_trajectory((problem_path.parent / t["trajectory"]).resolve())
-    return GeometricPath.from_trajectory(traj), gridpoints
+    csv_path = Path(os.path.abspath(problem_path.parent / t["trajectory"]))
+    traj = read_trajectory(csv_path)
+    check_trajectory_poses(robot, traj.eta, str(csv_path))
+    try:
+        return GeometricPath.from_trajectory(traj), gridpoints
+    except ValueError as exc:
+        rd.fail("path.trajectory", t["trajectory"], str(exc))
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
-def _boundary(rd, t: dict, which: str, robot: Robot, limits: Limits, path_obj, s: float):
+def _boundary(rd: _Reader, t: dict[str, Any], which: str, path_obj: Any, s: float) -> BoundaryState:
+    """The start or end state (its pose from the path when a path problem omits it);
+    the Problem checks it against the limits and the robot."""
     if "eta" not in t:
         if path_obj is None:
             rd.fail(f"{which}.eta", None, "missing key: the pose (z [m], theta [rad], phi [rad])")
         eta = np.asarray(path_obj.eta(np.array([s]))[0], float)
     else:
         eta = rd.vec3(f"{which}.eta", t["eta"])
-        if path_obj is not None:
-            on = np.asarray(path_obj.eta(np.array([s]))[0], float)
-            if not np.allclose(eta, on, atol=1e-9):
-                rd.fail(
-                    f"{which}.eta", eta.tolist(), f"differs from the path's {which} {on.tolist()}"
-                )
     eta_d = rd.vec3(f"{which}.eta_d", t["eta_d"]) if "eta_d" in t else np.zeros(3)
     eta_dd = rd.vec3(f"{which}.eta_dd", t["eta_dd"]) if "eta_dd" in t else np.zeros(3)
-    if path_obj is not None and (np.any(eta_d) or np.any(eta_dd)):
-        rd.fail(f"{which}.eta_d", eta_d.tolist(), "a path problem starts and ends at rest")
-    if np.any(eta < limits.eta_lower - 1e-12) or np.any(eta > limits.eta_upper + 1e-12):
-        rd.fail(
-            f"{which}.eta",
-            eta.tolist(),
-            f"outside the workspace box [{limits.eta_lower.tolist()}, {limits.eta_upper.tolist()}]",
-        )
-    try:
-        robot.check_poses(eta)
-    except PoseError as exc:
-        rd.fail(f"{which}.eta", eta.tolist(), exc.reason)
     return BoundaryState(eta=eta, eta_d=eta_d, eta_dd=eta_dd)

@@ -38,6 +38,7 @@ from pmplan.motion.trajectory import quintic
 from pmplan.planning.compiled import compiled
 from pmplan.planning.problem import Problem
 from pmplan.planning.progress import ProgressCallback, iteration_callback_options
+from pmplan.planning.solver_options import effective_ipopt_options
 
 #: Smoothing of |f_i q_i_d| in the energy objective, relative to its scale.
 ENERGY_SMOOTHING = 1e-3
@@ -159,20 +160,13 @@ class CollocationNLP:
     def solve(self, verbose: bool = False, progress: ProgressCallback | None = None) -> RawSolution:
         """Run IPOPT from x0. verbose: print IPOPT's log; progress: called with an
         IterationInfo after every iteration (pmplan.planning.progress)."""
-        opts = {
-            "ipopt.print_level": 5 if verbose else 0,
-            "print_time": False,
-            "ipopt.sb": "yes",
-            "ipopt.tol": 1e-6,
-            "ipopt.max_iter": 1000,
-            # The initial guess is feasible for the bounds and close to the optimum:
-            # start close to it, with a small barrier (measured: 2-5x fewer iterations).
-            "ipopt.bound_push": 1e-8,
-            "ipopt.bound_frac": 1e-8,
-            "ipopt.mu_init": 1e-3,
-            "calc_lam_p": False,
-        }
-        opts.update({f"ipopt.{k}": v for k, v in self.ipopt_options.items()})
+        opts: dict[str, Any] = {"print_time": False, "calc_lam_p": False}
+        opts.update(
+            {
+                f"ipopt.{k}": v
+                for k, v in effective_ipopt_options(self.ipopt_options, verbose).items()
+            }
+        )
         opts.update(self.derivatives)
         if progress is not None:
             bounds = (self.lbx, self.ubx, self.lbg, self.ubg)

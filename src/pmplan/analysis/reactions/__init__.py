@@ -22,6 +22,7 @@ from pmplan.analysis.reactions.api import (
 )
 from pmplan.analysis.reactions.expressions import (
     COMPATIBILITY,
+    DEFAULT_COMPATIBILITY,
     JOINT_BODIES,
     JOINT_COMPONENTS,
     JOINT_NAMES,
@@ -39,6 +40,7 @@ from pmplan.analysis.reactions.rigid import joint_bases, rigid_system_expression
 
 __all__ = [
     "COMPATIBILITY",
+    "DEFAULT_COMPATIBILITY",
     "JOINT_BODIES",
     "JOINT_COMPONENTS",
     "JOINT_NAMES",

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pmplan.analysis.reactions.expressions import JOINT_NAMES
+from pmplan.analysis.reactions.expressions import DEFAULT_COMPATIBILITY, JOINT_NAMES
 from pmplan.analysis.reactions.functions import reaction_functions
 from pmplan.model.robot import Robot
 
@@ -59,7 +59,7 @@ def solve_reactions(
     eta: ArrayLike,
     eta_d: ArrayLike,
     eta_dd: ArrayLike,
-    compatibility: str = "paper",
+    compatibility: str = DEFAULT_COMPATIBILITY,
 ) -> Reactions:
     """Every joint reaction, the actuator forces and the compatible deformation.
 
@@ -86,7 +86,7 @@ def joint_reactions(
     eta: ArrayLike,
     eta_d: ArrayLike,
     eta_dd: ArrayLike,
-    compatibility: str = "paper",
+    compatibility: str = DEFAULT_COMPATIBILITY,
 ) -> dict[str, np.ndarray]:
     """Joint name (JOINT_NAMES) -> wrench (6,) or (n, 6): force [N] and moment about the
     joint centre [N m], base axes, exerted by the proximal on the distal body.
@@ -102,7 +102,7 @@ def deformation(
     eta: ArrayLike,
     eta_d: ArrayLike,
     eta_dd: ArrayLike,
-    compatibility: str = "paper",
+    compatibility: str = DEFAULT_COMPATIBILITY,
 ) -> Deformation:
     """Compatible deformation of links 1 and 2: deflection along u [m], twist [rad].
 

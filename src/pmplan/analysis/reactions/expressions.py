@@ -57,6 +57,10 @@ __all__ = [
 #: (on the paper's trajectory (49) at t = 0.441 s, eta = (79.2 mm, 9.73 deg, 9.73 deg)).
 #: "energy": Menabrea's theorem, dU*/d(mode) = 0 for both modes, never singular.
 COMPATIBILITY = ("paper", "energy")
+#: The one default of every function here, of ``pmplan reactions`` and of problem files
+#: (objective.compatibility): "energy", regular everywhere, so trajectory.csv of ``pmplan
+#: solve`` and ``pmplan reactions`` on the same CSV give the same deformation.
+DEFAULT_COMPATIBILITY = "energy"
 #: Joints in the paper's order of lambda (eq. 39).
 JOINT_NAMES = ("P1", "A1", "B1", "P2", "A2", "B2", "P3", "A3", "B3")
 #: Number of constraint components of each joint (41 in all).
@@ -250,7 +254,11 @@ def _slider_wrenches(
 
 
 def reaction_expressions(
-    params: RobotParams, eta: ca.SX, eta_d: ca.SX, eta_dd: ca.SX, compatibility: str = "paper"
+    params: RobotParams,
+    eta: ca.SX,
+    eta_d: ca.SX,
+    eta_dd: ca.SX,
+    compatibility: str = DEFAULT_COMPATIBILITY,
 ) -> dict[str, ca.SX]:
     """Symbolic joint reactions, actuator forces and compatible deformation.
 

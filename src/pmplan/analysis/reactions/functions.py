@@ -8,7 +8,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from pmplan.analysis.reactions.expressions import COMPATIBILITY, reaction_expressions
+from pmplan.analysis.reactions.expressions import (
+    COMPATIBILITY,
+    DEFAULT_COMPATIBILITY,
+    reaction_expressions,
+)
 from pmplan.analysis.reactions.rigid import rigid_system_expressions
 from pmplan.model.params import RobotParams
 from pmplan.model.robot import Robot
@@ -34,14 +38,14 @@ class ReactionFunctions:
     reactions: ca.Function
     deformation: ca.Function
     rigid_system: ca.Function
-    compatibility: str = "paper"
+    compatibility: str = DEFAULT_COMPATIBILITY
 
 
 _CACHE: weakref.WeakKeyDictionary[Robot, dict[str, ReactionFunctions]] = weakref.WeakKeyDictionary()
 
 
 def build_reaction_functions(
-    params: RobotParams, compatibility: str = "paper"
+    params: RobotParams, compatibility: str = DEFAULT_COMPATIBILITY
 ) -> ReactionFunctions:
     """Build the Functions of one parameter set (see ReactionFunctions, COMPATIBILITY)."""
     eta, eta_d, eta_dd = (ca.SX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
@@ -64,7 +68,9 @@ def build_reaction_functions(
     )
 
 
-def reaction_functions(robot: Robot, compatibility: str = "paper") -> ReactionFunctions:
+def reaction_functions(
+    robot: Robot, compatibility: str = DEFAULT_COMPATIBILITY
+) -> ReactionFunctions:
     """The ReactionFunctions of a Robot, built once per robot and compatibility, cached."""
     if compatibility not in COMPATIBILITY:
         raise ValueError(f"compatibility: expected one of {COMPATIBILITY}, got {compatibility!r}")
@@ -74,7 +80,9 @@ def reaction_functions(robot: Robot, compatibility: str = "paper") -> ReactionFu
     return per_robot[compatibility]
 
 
-def deformation_point_function(robot: Robot, compatibility: str = "paper") -> ca.Function:
+def deformation_point_function(
+    robot: Robot, compatibility: str = DEFAULT_COMPATIBILITY
+) -> ca.Function:
     """For the planner: (eta, eta_d, eta_dd) -> delta (4,), compat_det.
 
     delta = (deflection of links 1, 2 along u / l3 [-], twist of links 1, 2 [rad]),

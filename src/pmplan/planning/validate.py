@@ -1,0 +1,328 @@
+"""Validation of a ``Problem``: run on construction (``Problem.__post_init__``), so a
+problem built in code or by ``dataclasses.replace`` is checked exactly as one read
+from a file.
+
+Every error is a ConfigError naming the problem's source (its file, or "<memory>"),
+the key as a problem file spells it ("limits.f_max", "start.eta") and the value.
+Checked: types, shapes and finiteness of every number; ranges (durations within
+[MIN_DURATION, MAX_DURATION] s, intervals >= MIN_INTERVALS, ...); the objective's
+terms; the solver options against the solver's own option list; the boundary poses
+(inside the eta box, reachable, regular, and inside reach_margin and singular_margin:
+found here rather than by the solver); a path inside every geometric limit; limits
+the transcription cannot enforce (eta_ddd_max along a path) are refused.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pmplan.errors import ConfigError, PoseError
+from pmplan.io.files import check_file_name
+from pmplan.planning.solver_options import SolverOptionError, check_solver_options
+
+if TYPE_CHECKING:
+    from pmplan.planning.problem import Limits, Problem
+
+__all__ = ["MAX_DURATION", "MIN_DURATION", "MIN_INTERVALS", "validate_problem"]
+
+#: Shortest and longest duration [s] (horizon.duration, lower, upper, guess).
+MIN_DURATION, MAX_DURATION = 1e-3, 1e3
+#: Fewest collocation intervals: the three end conditions per coordinate (eta, eta_d,
+#: eta_dd) need three jerk pieces; with two every problem is over-constrained.
+MIN_INTERVALS, MAX_INTERVALS = 3, 2000
+#: The largest magnitude of any limit or boundary value [SI] (beyond it: not SI units).
+MAX_MAGNITUDE = 1e9
+#: Path samples per gridpoint interval on which the path's geometric limits are checked.
+PATH_CHECK_SAMPLES = 2001
+COMPATIBILITIES = ("energy", "paper")
+
+
+class _Check:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, key: str, value: Any, reason: str) -> None:
+        raise ConfigError(self.source, key, _shown(value), reason)
+
+    def number(
+        self,
+        key: str,
+        value: Any,
+        lo: float = -MAX_MAGNITUDE,
+        hi: float = MAX_MAGNITUDE,
+        positive: bool = False,
+    ) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+            self.fail(key, value, "expected a number")
+        x = float(value)
+        if not math.isfinite(x):
+            self.fail(key, value, "expected a finite number")
+        if positive and x <= 0:
+            self.fail(key, value, "must be positive")
+        if not lo <= x <= hi:
+            self.fail(key, value, f"must lie in [{lo:g}, {hi:g}]")
+        return x
+
+    def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            self.fail(key, value, "expected an integer")
+        if not lo <= int(value) <= hi:
+            self.fail(key, value, f"must be between {lo} and {hi}")
+        return int(value)
+
+    def vec3(self, key: str, value: Any, positive: bool = False, optional: bool = False) -> None:
+        if value is None and optional:
+            return
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            self.fail(key, value, "expected 3 numbers")
+        if arr.shape != (3,):
+            self.fail(key, value, "expected 3 numbers")
+        for v in arr:
+            self.number(key, v, positive=positive)
+
+
+def _shown(value: Any) -> Any:
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
+def validate_problem(p: Problem) -> None:
+    """ConfigError for the first thing wrong with ``p`` (module docstring)."""
+    from pmplan.model.robot import Robot
+
+    c = _Check(p.source)
+    if not isinstance(p.robot, Robot):
+        c.fail("robot", type(p.robot).__name__, "expected a pmplan Robot")
+    why = check_file_name(p.name)
+    if why:
+        c.fail("name", p.name, f"{why} (it names the result directory)")
+    _check_horizon(c, p)
+    _check_objective(c, p)
+    _check_limits(c, p.limits)
+    _check_transcription(c, p)
+    c.number("verify.limit_tol", p.verify.limit_tol, lo=0.0, hi=1.0)
+    c.number("verify.force_tol", p.verify.force_tol, lo=0.0, hi=1.0)
+    c.integer("verify.refine", p.verify.refine, 1, 100)
+    c.integer("path.gridpoints", p.gridpoints, 2, 100000)
+    if p.compatibility not in COMPATIBILITIES:
+        c.fail("objective.compatibility", p.compatibility, 'expected "energy" or "paper"')
+    for which in ("start", "end"):
+        b = getattr(p, which)
+        for part in ("eta", "eta_d", "eta_dd"):
+            c.vec3(f"{which}.{part}", getattr(b, part))
+    if p.path is not None:
+        _check_path(c, p)
+    for which in ("start", "end"):
+        _check_pose(c, p, which)
+    _check_static_forces(c, p)
+    _check_compatibility(c, p)
+
+
+def _check_horizon(c: _Check, p: Problem) -> None:
+    h = p.horizon
+    rng = {"lo": MIN_DURATION, "hi": MAX_DURATION}
+    if h.duration is not None:
+        c.number("horizon.duration", h.duration, positive=True, **rng)
+        return
+    lower = c.number("horizon.lower", h.lower, positive=True, **rng)
+    upper = c.number("horizon.upper", h.upper, positive=True, **rng)
+    if not lower < upper:
+        c.fail("horizon.upper", upper, f"must exceed horizon.lower = {lower}")
+    guess = c.number("horizon.guess", h.guess, positive=True, **rng)
+    if not lower <= guess <= upper:
+        c.fail("horizon.guess", guess, f"must lie in [{lower}, {upper}]")
+
+
+def _check_objective(c: _Check, p: Problem) -> None:
+    from pmplan.planning.problem import OBJECTIVE_TERMS
+
+    if not isinstance(p.objective, dict):
+        c.fail("objective", p.objective, "expected a table of weights")
+    for key, w in p.objective.items():
+        if key not in OBJECTIVE_TERMS:
+            c.fail(f"objective.{key}", w, f"unknown term (known: {', '.join(OBJECTIVE_TERMS)})")
+        c.number(f"objective.{key}", w, lo=0.0)
+    if not any(w > 0 for w in p.objective.values()):
+        c.fail(
+            "objective",
+            p.objective,
+            f"give a positive weight to one of: {', '.join(OBJECTIVE_TERMS)}",
+        )
+    if p.objective.get("time", 0) > 0 and not p.horizon.free:
+        c.fail("objective.time", p.objective["time"], 'a time objective needs duration = "free"')
+    c.vec3("objective.force_weights", p.force_weights, positive=True)
+
+
+def _check_limits(c: _Check, lim: Limits) -> None:
+    c.vec3("limits.eta_lower", lim.eta_lower)
+    c.vec3("limits.eta_upper", lim.eta_upper)
+    if not np.all(np.asarray(lim.eta_lower) < np.asarray(lim.eta_upper)):
+        c.fail(
+            "limits.eta_upper", lim.eta_upper, f"must exceed eta_lower = {_shown(lim.eta_lower)}"
+        )
+    c.vec3("limits.q_lower", lim.q_lower, optional=True)
+    c.vec3("limits.q_upper", lim.q_upper, optional=True)
+    if lim.q_lower is not None and lim.q_upper is not None:
+        if not np.all(np.asarray(lim.q_lower) < np.asarray(lim.q_upper)):
+            c.fail("limits.q_upper", lim.q_upper, f"must exceed q_lower = {_shown(lim.q_lower)}")
+    for key in ("q_d_max", "f_max", "eta_d_max", "eta_ddd_max"):
+        c.vec3(f"limits.{key}", getattr(lim, key), positive=True, optional=True)
+    c.number("limits.reach_margin", lim.reach_margin, lo=0.0, hi=0.99)
+    c.number("limits.singular_margin", lim.singular_margin, lo=0.0, hi=0.99)
+
+
+def _check_transcription(c: _Check, p: Problem) -> None:
+    t = p.transcription
+    c.integer("transcription.intervals", t.intervals, MIN_INTERVALS, MAX_INTERVALS)
+    c.integer("transcription.degree", t.degree, 1, 9)
+    if t.scheme not in ("radau", "legendre"):
+        c.fail("transcription.scheme", t.scheme, 'expected "radau" or "legendre"')
+    if not isinstance(t.check_midpoints, bool):
+        c.fail("transcription.check_midpoints", t.check_midpoints, "expected true or false")
+    solver = str(getattr(t, "solver", "ipopt"))
+    options = getattr(t, "ipopt", {})
+    if not isinstance(options, dict):
+        c.fail(solver, options, f"expected a table of {solver} options")
+    try:
+        check_solver_options(solver, options)
+    except SolverOptionError as exc:
+        c.fail(f"{solver}.{exc.key}", exc.value, exc.reason)
+
+
+def _check_path(c: _Check, p: Problem) -> None:
+    """The path's geometric limits along all of it (they do not depend on the timing)."""
+    if p.limits.eta_ddd_max is not None:
+        c.fail(
+            "limits.eta_ddd_max",
+            p.limits.eta_ddd_max,
+            "not enforced along a [path] (the "
+            "control there is the path parameter's jerk): remove it",
+        )
+    s = np.linspace(0.0, 1.0, PATH_CHECK_SAMPLES)
+    eta = np.asarray(p.path.eta(s), float)
+    lim = p.limits
+    for k in np.flatnonzero(
+        np.any((eta < lim.eta_lower - 1e-12) | (eta > lim.eta_upper + 1e-12), axis=1)
+    )[:1]:
+        c.fail(
+            "path",
+            f"s = {s[k]:.4f}, eta = {eta[k].tolist()}",
+            "leaves the box "
+            f"[limits.eta_lower, eta_upper] = [{_shown(lim.eta_lower)}, {_shown(lim.eta_upper)}]",
+        )
+    _check_poses_along(c, p, "path", s, eta)
+
+
+def _check_poses_along(c: _Check, p: Problem, key: str, s: np.ndarray, eta: np.ndarray) -> None:
+    """Reachability, regularity, margins and strokes at the poses eta (n, 3) along s (n,)."""
+    robot, lim = p.robot, p.limits
+    try:
+        robot.check_poses(eta)
+    except PoseError as exc:
+        k = int(np.argmin(np.linalg.norm(eta - np.asarray(exc.eta, float), axis=1)))
+        c.fail(key, f"s = {s[k]:.4f}, eta = {eta[k].tolist()}", exc.reason)
+    ik = robot.fn.ik(eta.T)
+    q = np.asarray(ik[0]).T
+    margin = np.asarray(ik[4]).T.min(axis=1)
+    det_n = np.asarray(ik[5]).ravel() / robot.params.geometry.l3**2
+    sign = np.sign(det_n[0]) or 1.0
+    checks = [
+        ("limits.reach_margin", lim.reach_margin, margin, "reach margin"),
+        ("limits.singular_margin", lim.singular_margin, sign * det_n, "|det J_q| (normalized)"),
+    ]
+    for name, bound, values, what in checks:
+        bad = np.flatnonzero(values < bound)
+        if bad.size:
+            k = int(bad[0])
+            c.fail(
+                name,
+                bound,
+                f"{key} at eta = {eta[k].tolist()} has {what} {values[k]:.4g}, "
+                "below the margin: no trajectory exists",
+            )
+    for name, bound, sgn in (("q_lower", lim.q_lower, -1.0), ("q_upper", lim.q_upper, 1.0)):
+        if bound is not None:
+            bad = np.flatnonzero(np.any(sgn * (q - np.asarray(bound)) > 1e-12, axis=1))
+            if bad.size:
+                k = int(bad[0])
+                c.fail(
+                    f"limits.{name}",
+                    bound,
+                    f"{key} at eta = {eta[k].tolist()} needs "
+                    f"q = {q[k].tolist()} m, beyond the stroke",
+                )
+
+
+def _check_pose(c: _Check, p: Problem, which: str) -> None:
+    b = getattr(p, which)
+    eta = np.asarray(b.eta, float)
+    lim = p.limits
+    if np.any(eta < lim.eta_lower - 1e-12) or np.any(eta > lim.eta_upper + 1e-12):
+        c.fail(
+            f"{which}.eta",
+            eta,
+            f"outside the workspace box [{_shown(lim.eta_lower)}, {_shown(lim.eta_upper)}]",
+        )
+    if p.path is not None:
+        if np.any(b.eta_d) or np.any(b.eta_dd):
+            c.fail(f"{which}.eta_d", b.eta_d, "a path problem starts and ends at rest")
+        on = np.asarray(p.path.eta(np.array([0.0 if which == "start" else 1.0]))[0], float)
+        if not np.allclose(eta, on, atol=1e-9):
+            c.fail(f"{which}.eta", eta, f"differs from the path's {which} {on.tolist()}")
+        return
+    start = np.asarray(p.start.eta, float)
+    try:
+        p.robot.check_poses(eta)
+    except PoseError as exc:
+        c.fail(f"{which}.eta", eta, exc.reason)
+    _check_poses_along(c, p, f"{which}.eta", np.zeros(2), np.vstack([start, eta]))
+
+
+def _check_static_forces(c: _Check, p: Problem) -> None:
+    if p.limits.f_max is None:
+        return
+    for which in ("start", "end"):
+        b = getattr(p, which)
+        if not np.any(b.eta_d) and not np.any(b.eta_dd):
+            fs = p.robot.static_forces(np.asarray(b.eta, float))
+            if np.any(np.abs(fs) > p.limits.f_max):
+                c.fail(
+                    "limits.f_max",
+                    p.limits.f_max,
+                    f"below the static force "
+                    f"{np.round(fs, 2).tolist()} N that holds the {which} pose at rest: "
+                    "no trajectory exists",
+                )
+
+
+def _check_compatibility(c: _Check, p: Problem) -> None:
+    if p.compatibility != "paper" or not any(k.startswith("deformation") for k in p.objective):
+        return
+    from pmplan.analysis.reactions import deformation_point_function
+
+    fn = deformation_point_function(p.robot, "paper")
+    dets = [float(fn(b.eta, b.eta_d, b.eta_dd)[1]) for b in (p.start, p.end)]
+    if dets[0] * dets[1] <= 0:
+        c.fail(
+            "objective.compatibility",
+            p.compatibility,
+            "the paper's compatibility "
+            f"conditions are singular between the start and end poses (their determinant "
+            f"goes from {dets[0]:.3g} to {dets[1]:.3g}): no trajectory avoids the pole; use "
+            '"energy"',
+        )
+
+
+def check_trajectory_poses(robot: Any, eta: np.ndarray, source: str) -> None:
+    """ConfigError naming ``source`` (a file), the data row (1-based) and the pose, for
+    the first row of eta (n, 3) [m, rad, rad] that is unreachable or singular."""
+    eta = np.asarray(eta, float)
+    try:
+        robot.check_poses(eta)
+    except PoseError as exc:
+        k = int(np.argmin(np.linalg.norm(eta - np.asarray(exc.eta, float), axis=1)))
+        raise ConfigError(source, f"eta (data row {k + 1})", eta[k].tolist(), exc.reason) from None

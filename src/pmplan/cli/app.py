@@ -1,17 +1,28 @@
 """The ``pmplan`` command line: one subcommand per module of ``pmplan.cli``.
 
-Every error a user can cause is printed as one line on stderr with exit status 2
-(bad input) or 1 (a failed solve or check); no traceback, no half-written output.
+Every error a user can cause is printed as one line on stderr, ``pmplan COMMAND: error:
+...`` with exit status 2 (bad input: a file, a value, an argument, an output place) or
+``pmplan COMMAND: failed: ...`` with exit status 1 (a failed solve or check); an interrupt
+(Ctrl-C, SIGINT) exits with 130. No traceback, ever: an unexpected exception is one line
+"internal error" with status 1 (set PMPLAN_DEBUG=1 for its traceback). No half-written
+output (``pmplan.io.output.atomic_output_dir``). This covers every subcommand in COMMANDS.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
+import traceback
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import FrameType
+from typing import NoReturn, TextIO
 
-from pmplan.errors import ConfigError, PmplanError, PoseError
+from pmplan.errors import ConfigError, OutputError, PmplanError, PoseError
 
 #: Subcommand modules; each defines ``register(subparsers)`` setting ``func``.
 COMMANDS = (
@@ -28,12 +39,21 @@ COMMANDS = (
     "track",
 )
 
+#: Exit statuses.
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (``pmplan COMMAND: error: ...``)."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    parser = argparse.ArgumentParser(
-        prog="pmplan", description="Model, plan and retime the 2PUR-PSR manipulator."
-    )
+    parser = _Parser(prog="pmplan", description="Model, plan and retime the 2PUR-PSR manipulator.")
     parser.add_argument("--version", action="version", version=f"pmplan {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
@@ -50,25 +70,87 @@ def _version() -> str:
         return "0+unknown"
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"pmplan: warning: {message}", file=sys.stderr)
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+) -> None:
+    text = " ".join(str(message).split())
+    print(f"pmplan: warning: {text}", file=sys.stderr)
+
+
+class _Interrupt:
+    """SIGINT raises KeyboardInterrupt and is remembered: CasADi turns an interrupt
+    inside a solve into a solver status, which would otherwise read as a failed solve."""
+
+    def __init__(self) -> None:
+        self.seen = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def _sigint_handler(handler: _Interrupt) -> Iterator[None]:
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread: leave SIGINT alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("default")
-            warnings.showwarning = _show_warning
-            return int(args.func(args) or 0)
-    except (ConfigError, PoseError, FileExistsError) as exc:
-        print(f"pmplan {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except PmplanError as exc:
-        print(f"pmplan {args.command}: failed: {exc}", file=sys.stderr)
-        return 1
+    interrupt = _Interrupt()
+    command = "pmplan"
+    with _sigint_handler(interrupt):
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            command = f"pmplan {args.command}"
+            with warnings.catch_warnings():
+                warnings.simplefilter("default")
+                warnings.showwarning = _show_warning
+                return int(args.func(args) or 0)
+        except KeyboardInterrupt:
+            print(f"{command}: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except SystemExit as exc:  # argparse: --help, --version, bad arguments
+            return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+        except (ConfigError, PoseError, OutputError) as exc:
+            print(f"{command}: error: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except PmplanError as exc:
+            if interrupt.seen:
+                print(f"{command}: interrupted", file=sys.stderr)
+                return EXIT_INTERRUPTED
+            print(f"{command}: failed: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_FAILED
+        except OSError as exc:  # an input or output the commands did not name themselves
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"{command}: error: {where}{exc.strerror or _one_line(exc)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except Exception as exc:
+            if os.environ.get("PMPLAN_DEBUG"):
+                traceback.print_exc()
+            print(
+                f"{command}: internal error ({type(exc).__name__}: {_one_line(exc)}); "
+                "please report it (PMPLAN_DEBUG=1 shows the traceback)",
+                file=sys.stderr,
+            )
+            return EXIT_FAILED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,9 +7,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pmplan.cli.common import add_robot_argument, robot_path, trajectory_from_args
+from pmplan.cli.common import (
+    add_robot_argument,
+    finite_float,
+    robot_path,
+    summary_inputs,
+    trajectory_from_args,
+)
 from pmplan.io.csvfile import write_csv
-from pmplan.io.output import atomic_output_dir, write_json
+from pmplan.io.output import atomic_output_dir, check_output_dir
+from pmplan.io.provenance import write_summary
 from pmplan.model.robot import Robot
 
 if TYPE_CHECKING:
@@ -33,7 +40,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--out", default="results/crosscheck", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
-    p.add_argument("--step", type=float, default=1.25e-3, help="engine time step [s] (1.25e-3)")
+    p.add_argument(
+        "--step",
+        type=finite_float(hi=1.0, positive=True),
+        default=1.25e-3,
+        help="engine time step [s] (1.25e-3)",
+    )
     p.add_argument(
         "--method",
         choices=("trapezoidal", "genalpha"),
@@ -42,7 +54,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--spectral-radius",
-        type=float,
+        type=finite_float(0.0, 1.0),
         default=0.5,
         help="generalized-alpha rho_inf (with --method genalpha; default 0.5)",
     )
@@ -57,16 +69,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``pmplan crosscheck``: write crosscheck.csv, .png and summary.json; 0 on success."""
     import pmplan.crosscheck as cc
-    from pmplan.errors import ConfigError
 
-    if not args.step > 0:
-        raise ConfigError("<command line>", "--step", args.step, "must be positive [s]")
-    if not 0.0 <= args.spectral_radius <= 1.0:
-        raise ConfigError(
-            "<command line>", "--spectral-radius", args.spectral_radius, "must be in [0, 1]"
-        )
+    check_output_dir(args.out, args.force)
     robot = Robot.from_file(robot_path(args.robot))
-    traj, label = trajectory_from_args(args.trajectory, PAPER_SAMPLES)
+    traj, label = trajectory_from_args(args.trajectory, PAPER_SAMPLES, robot)
     settings = cc.EngineSettings(
         step=args.step, method=args.method, spectral_radius=args.spectral_radius
     )
@@ -85,7 +91,12 @@ def run(args: argparse.Namespace) -> int:
     k, worst = _worst(res)
     with atomic_output_dir(args.out, args.force) as tmp:
         write_csv(tmp / "crosscheck.csv", cols)
-        write_json(tmp / "summary.json", summary)
+        write_summary(
+            tmp / "summary.json",
+            summary,
+            inputs=summary_inputs(robot, args.trajectory),
+            extra_versions=("exudyn",),
+        )
         fig = plot_crosscheck(
             res.t,
             res.f_model,

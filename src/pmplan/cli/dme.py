@@ -25,9 +25,10 @@ import math
 import numpy as np
 
 from pmplan.analysis.dme import dme_map, save_dme_map, write_global_csv, write_map_csv
-from pmplan.cli.common import add_robot_argument, robot_path
+from pmplan.cli.common import add_robot_argument, finite_float, int_at_least, robot_path
 from pmplan.errors import ConfigError
-from pmplan.io.output import atomic_output_dir, write_json
+from pmplan.io.output import atomic_output_dir, check_output_dir
+from pmplan.io.provenance import write_summary
 from pmplan.model.robot import Robot
 
 _SOURCE = "<command line>"
@@ -38,13 +39,14 @@ def register(sub) -> None:
         "dme", help="dynamic manipulability indices w_T, w_R over the workspace (Fig. 6)"
     )
     add_robot_argument(p)
-    p.add_argument("--nz", type=int, default=61, help="grid points in z (default 61)")
-    p.add_argument("--ntheta", type=int, default=41, help="grid points in theta (default 41)")
-    p.add_argument("--nphi", type=int, default=41, help="grid points in phi (default 41)")
+    grid = int_at_least(1, 10_000)
+    p.add_argument("--nz", type=grid, default=61, help="grid points in z (default 61)")
+    p.add_argument("--ntheta", type=grid, default=41, help="grid points in theta (default 41)")
+    p.add_argument("--nphi", type=grid, default=41, help="grid points in phi (default 41)")
     for name, unit in (("z", "m"), ("theta", "rad"), ("phi", "rad")):
         p.add_argument(
             f"--{name}-range",
-            type=float,
+            type=finite_float(),
             nargs=2,
             metavar=("LO", "HI"),
             default=None,
@@ -52,13 +54,15 @@ def register(sub) -> None:
         )
     p.add_argument(
         "--heights",
-        type=float,
+        type=finite_float(),
         nargs="+",
         default=[0.020, 0.040, 0.060, 0.080],
         help="heights of the contour maps [m] (nearest grid heights; default 0.02 0.04 0.06 0.08)",
     )
     p.add_argument("--csv", action="store_true", help="also write every grid point as CSV")
-    p.add_argument("--workers", type=int, default=None, help="CasADi map threads (default 1)")
+    p.add_argument(
+        "--workers", type=int_at_least(1, 1024), default=None, help="CasADi map threads (default 1)"
+    )
     p.add_argument("--out", default="results/dme", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.set_defaults(func=run)
@@ -76,6 +80,7 @@ def _axis(name: str, n: int, rng, default: tuple[float, float]) -> np.ndarray:
 def run(args) -> int:
     from pmplan.plotting import plot_dme_global, plot_dme_maps, save_figure
 
+    check_output_dir(args.out, args.force)
     robot = Robot.from_file(robot_path(args.robot))
     ws = robot.params.workspace
     z = _axis("z", args.nz, args.z_range, ws.z)
@@ -111,7 +116,7 @@ def run(args) -> int:
         write_global_csv(tmp / "dme_global.csv", m)
         if args.csv:
             write_map_csv(tmp / "dme_map.csv", m)
-        write_json(tmp / "summary.json", summary)
+        write_summary(tmp / "summary.json", summary, inputs={"robot": robot.params.source})
         title = f"{robot.params.name}: dynamic manipulability"
         save_figure(plot_dme_maps(m, args.heights, title=title), tmp / "dme_maps.png")
         save_figure(plot_dme_global(m, title=title, projected=True), tmp / "dme_global.png")

@@ -4,9 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from pmplan.cli.common import add_robot_argument, robot_path, trajectory_from_args
+from pmplan.cli.common import (
+    add_robot_argument,
+    add_samples_argument,
+    robot_path,
+    summary_inputs,
+    trajectory_from_args,
+)
 from pmplan.io.csvfile import write_csv
-from pmplan.io.output import atomic_output_dir, write_json
+from pmplan.io.output import atomic_output_dir, check_output_dir
+from pmplan.io.provenance import write_summary
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import (
     STATE_COLUMNS,
@@ -18,7 +25,7 @@ def register(sub) -> None:
     p = sub.add_parser("forces", help="actuator forces along the paper's trajectory (49) or a CSV")
     add_robot_argument(p)
     p.add_argument("--trajectory", default=None, help="trajectory CSV (t, z, theta, phi, ...)")
-    p.add_argument("--samples", type=int, default=501, help="samples of (49) (default 501)")
+    add_samples_argument(p, 501)
     p.add_argument("--out", default="results/forces", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.set_defaults(func=run)
@@ -38,17 +45,19 @@ def forces_table(robot: Robot, traj) -> dict[str, np.ndarray]:
 def run(args) -> int:
     from pmplan.plotting import plot_forces, save_figure
 
+    check_output_dir(args.out, args.force)
     robot = Robot.from_file(robot_path(args.robot))
-    traj, label = trajectory_from_args(args.trajectory, args.samples)
+    traj, label = trajectory_from_args(args.trajectory, args.samples, robot)
     cols = forces_table(robot, traj)
     f = np.column_stack([cols[f"f{i}"] for i in (1, 2, 3)])
     q = np.column_stack([cols[f"q{i}"] for i in (1, 2, 3)])
     peaks = np.abs(f).max(axis=0)
     with atomic_output_dir(args.out, args.force) as tmp:
         write_csv(tmp / "forces.csv", cols)
-        write_json(
+        write_summary(
             tmp / "summary.json",
             {"robot": robot.params.source, "trajectory": label, "peak_abs_force_N": peaks},
+            inputs=summary_inputs(robot, args.trajectory),
         )
         fig = plot_forces(traj.t, f, q, title=f"{robot.params.name}: {label}")
         save_figure(fig, tmp / "forces.png")

@@ -25,9 +25,16 @@ from pmplan.analysis.reactions import (
     JOINT_NAMES,
     solve_reactions,
 )
-from pmplan.cli.common import add_robot_argument, robot_path, trajectory_from_args
+from pmplan.cli.common import (
+    add_robot_argument,
+    add_samples_argument,
+    robot_path,
+    summary_inputs,
+    trajectory_from_args,
+)
 from pmplan.io.csvfile import write_csv
-from pmplan.io.output import atomic_output_dir, write_json
+from pmplan.io.output import atomic_output_dir, check_output_dir
+from pmplan.io.provenance import write_summary
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import STATE_COLUMNS
 
@@ -41,7 +48,7 @@ def register(sub) -> None:
     )
     add_robot_argument(p)
     p.add_argument("--trajectory", default=None, help="trajectory CSV (t, z, theta, phi, ...)")
-    p.add_argument("--samples", type=int, default=501, help="samples of (49) (default 501)")
+    add_samples_argument(p, 501)
     p.add_argument(
         "--compatibility",
         choices=COMPATIBILITY,
@@ -80,8 +87,9 @@ def reactions_table(traj, result) -> dict[str, np.ndarray]:
 def run(args) -> int:
     from pmplan.plotting import plot_deformation, plot_reactions, save_figure
 
+    check_output_dir(args.out, args.force)
     robot = Robot.from_file(robot_path(args.robot))
-    traj, label = trajectory_from_args(args.trajectory, args.samples)
+    traj, label = trajectory_from_args(args.trajectory, args.samples, robot)
     chosen = args.compatibility
     other = next(c for c in COMPATIBILITY if c != chosen)
     res = solve_reactions(robot, traj.eta, traj.eta_d, traj.eta_dd, chosen)
@@ -112,7 +120,7 @@ def run(args) -> int:
     title = f"{robot.params.name}: {label}, {chosen} compatibility"
     with atomic_output_dir(args.out, args.force) as tmp:
         write_csv(tmp / "reactions.csv", reactions_table(traj, res))
-        write_json(tmp / "summary.json", summary)
+        write_summary(tmp / "summary.json", summary, inputs=summary_inputs(robot, args.trajectory))
         save_figure(
             plot_reactions(traj.t, res.wrenches, res.f, title=title, t_marks=t_sing),
             tmp / "reactions.png",

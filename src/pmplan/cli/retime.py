@@ -1,4 +1,10 @@
-"""``pmplan retime``: the time-optimal motion along a problem's path (TOPP-RA)."""
+"""``pmplan retime``: the time-optimal motion along a problem's path (TOPP-RA).
+
+TOPP-RA enforces f_max, q_d_max and eta_d_max (at least one is required). The geometric
+limits (the eta box, the strokes q_lower / q_upper, reach_margin and singular_margin)
+do not depend on the timing: the problem checks them along the whole path when it is
+loaded. A limit TOPP-RA cannot enforce (eta_ddd_max) is an error, never dropped.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +14,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pmplan.cli.common import int_at_least
 from pmplan.errors import ConfigError
 from pmplan.io.csvfile import write_csv
-from pmplan.io.output import atomic_output_dir, write_json
+from pmplan.io.output import atomic_output_dir, check_output_dir
+from pmplan.io.provenance import write_summary
+from pmplan.planning.problem import Problem
 from pmplan.planning.problem_file import load_problem
 
 if TYPE_CHECKING:
-    from pmplan.retiming import RetimeResult
+    from pmplan.retiming import RetimeLimits, RetimeResult
 
 #: Columns of trajectory.csv: those of ``pmplan solve``.
 TRAJECTORY_COLUMNS = (
@@ -32,13 +41,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--out", default=None, help="output directory (default results/retime/NAME)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.add_argument(
-        "--gridpoints", type=int, default=None, help="override path.gridpoints (TOPP-RA stages + 1)"
+        "--gridpoints",
+        type=int_at_least(2, 100_000),
+        default=None,
+        help="override path.gridpoints (TOPP-RA stages + 1)",
     )
     p.add_argument(
         "--samples",
-        type=int,
+        type=int_at_least(2, 10_000_000),
         default=None,
-        help="dense time samples (default 4 per stage, >= 1001)",
+        help="dense time samples (default 4 per stage, >= 1001; at least the gridpoints)",
     )
     p.set_defaults(func=run)
 
@@ -52,13 +64,16 @@ def run(args: argparse.Namespace) -> int:
     from ..plotting.retime import plot_retime
 
     problem = load_problem(args.problem)
-    if problem.path is None:
-        raise ConfigError(args.problem, "path", None, "pmplan retime needs a [path] section")
-    gridpoints = args.gridpoints or problem.gridpoints
-    if gridpoints < 2:
-        raise ConfigError(args.problem, "--gridpoints", gridpoints, "need at least 2")
-    result = retime(problem.robot, problem.path, problem.limits, gridpoints, samples=args.samples)
-    out = Path(args.out) if args.out else Path("results") / "retime" / problem.name
+    out = check_output_dir(
+        Path(args.out) if args.out else Path("results") / "retime" / problem.name, args.force
+    )
+    limits = _enforceable_limits(args.problem, problem)
+    gridpoints = problem.gridpoints if args.gridpoints is None else args.gridpoints
+    if args.samples is not None and args.samples < gridpoints:
+        raise ConfigError(
+            "<command line>", "--samples", args.samples, f"fewer than the {gridpoints} gridpoints"
+        )
+    result = retime(problem.robot, problem.path, limits, gridpoints, samples=args.samples)
     cols = result.trajectory.columns()
     retiming: dict[str, np.ndarray] = {
         "t": cols["t"],
@@ -70,13 +85,35 @@ def run(args: argparse.Namespace) -> int:
         retiming[f"usage_{name}"] = result.usage[:, j]
     summary = result.summary()
     summary.update(
-        {"problem": str(args.problem), "robot": problem.robot.params.source, "name": problem.name}
+        {
+            "problem": str(args.problem),
+            "robot": problem.robot.params.source,
+            "name": problem.name,
+            "limits_enforced_by_toppra": limits.names(),
+            "limits_checked_along_the_path_at_load": [
+                "eta_lower",
+                "eta_upper",
+                "q_lower",
+                "q_upper",
+                "reach_margin",
+                "singular_margin",
+            ],
+        }
     )
     with atomic_output_dir(out, args.force) as tmp:
         write_csv(tmp / "trajectory.csv", {k: cols[k] for k in TRAJECTORY_COLUMNS})
         write_csv(tmp / "retiming.csv", retiming)
         (tmp / "active.txt").write_text(_active_table(result))
-        write_json(tmp / "summary.json", summary)
+        write_summary(
+            tmp / "summary.json",
+            summary,
+            inputs={"problem": args.problem, "robot": problem.robot.params.source},
+            solver={
+                "name": "toppra",
+                "options": {"gridpoints": gridpoints, "samples": args.samples},
+            },
+            extra_versions=("toppra",),
+        )
         save_figure(plot_retime(result, title=f"{problem.name}"), tmp / "retime.png")
     peaks = np.abs(np.column_stack([cols[f"f{i}"] for i in (1, 2, 3)])).max(axis=0)
     print(
@@ -86,6 +123,25 @@ def run(args: argparse.Namespace) -> int:
     print(f"peak |f| [N]: f1 {peaks[0]:.2f}, f2 {peaks[1]:.2f}, f3 {peaks[2]:.2f}")
     print(f"wrote {out}/trajectory.csv, retiming.csv, active.txt, summary.json, retime.png")
     return 0
+
+
+def _enforceable_limits(source: str, problem: Problem) -> RetimeLimits:
+    """The limits TOPP-RA enforces; ConfigError for a path-less problem, for one without
+    any of them, or for a limit it cannot enforce (module docstring)."""
+    from pmplan.retiming import RetimeLimits
+
+    if problem.path is None:
+        raise ConfigError(source, "path", None, "pmplan retime needs a [path] section")
+    lim = problem.limits
+    if lim.eta_ddd_max is not None:
+        raise ConfigError(
+            source, "limits.eta_ddd_max", lim.eta_ddd_max.tolist(), "TOPP-RA cannot bound the jerk"
+        )
+    if lim.f_max is None and lim.q_d_max is None and lim.eta_d_max is None:
+        raise ConfigError(
+            source, "limits", None, "pmplan retime needs one of f_max, q_d_max, eta_d_max"
+        )
+    return RetimeLimits(f_max=lim.f_max, q_d_max=lim.q_d_max, eta_d_max=lim.eta_d_max)
 
 
 def _active_table(result: RetimeResult) -> str:

@@ -7,8 +7,10 @@ from pathlib import Path
 
 from pmplan.errors import ConfigError
 from pmplan.io.csvfile import write_csv
-from pmplan.io.output import atomic_output_dir, write_json
+from pmplan.io.output import atomic_output_dir, check_output_dir
+from pmplan.io.provenance import write_summary
 from pmplan.planning.problem_file import load_problem
+from pmplan.planning.solver_options import effective_ipopt_options
 
 #: Iterations between two progress lines by default.
 PROGRESS_EVERY = 10
@@ -33,9 +35,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def write_result(result, problem, out: Path, force: bool) -> None:
+def write_result(result, problem, out: Path, force: bool, verbose: bool = False) -> None:
     """trajectory.csv, summary.json, solution.png, solution.npz (the collocation
-    polynomials) and robot.toml into ``out`` (atomically)."""
+    polynomials) and robot.toml into ``out`` (atomically); summary.json records the
+    provenance (versions, effective IPOPT options, input files' sha256)."""
     from pmplan.control.solution import write_solution
     from pmplan.plotting import plot_solution, save_figure
 
@@ -45,7 +48,15 @@ def write_result(result, problem, out: Path, force: bool) -> None:
         summary = result.summary()
         summary["problem_file"] = problem.source
         summary["robot_file"] = problem.robot.params.source
-        write_json(tmp / "summary.json", summary)
+        write_summary(
+            tmp / "summary.json",
+            summary,
+            inputs={"problem": problem.source, "robot": problem.robot.params.source},
+            solver={
+                "name": "ipopt",
+                "options": effective_ipopt_options(problem.transcription.ipopt, verbose),
+            },
+        )
         fig = plot_solution(result.trajectory, problem.limits, title=problem.name)
         save_figure(fig, tmp / "solution.png")
 
@@ -65,12 +76,10 @@ def _run(args) -> int:
     if args.every < 1:
         raise ConfigError("--every", "every", args.every, "must be a positive number of iterations")
     problem = load_problem(args.problem)
-    out = Path(args.out) if args.out else Path("results") / problem.name
-    if out.exists() and not args.force:
-        raise FileExistsError(f"{out}: exists; pass --force to overwrite it")
+    out = check_output_dir(args.out if args.out else Path("results") / problem.name, args.force)
     progress = None if (args.quiet or args.verbose) else ProgressPrinter(every=args.every)
     result = solve(problem, verbose=args.verbose, progress=progress)
-    write_result(result, problem, out, args.force)
+    write_result(result, problem, out, args.force, verbose=args.verbose)
     if args.quiet:
         return 0
     v = result.verification

@@ -24,7 +24,10 @@ Optional sections, with their defaults:
     [gravity]
         g = 9.81    [m/s^2], along -Z
 
-Inertias are principal, about the mass centre, in the body axes of MODEL.md.
+Inertias are principal, about the mass centre, in the body axes of MODEL.md. Every
+number must be finite and lie within ``RANGES`` for its kind (e.g. lengths 1e-5 to 10 m,
+masses 1e-9 to 1e4 kg, E and G 1e6 to 1e13 Pa): outside it a value is not SI or the
+model's numbers overflow.
 """
 
 from __future__ import annotations
@@ -143,19 +146,53 @@ _REQUIRED = {
     "platform": {"mass": "mass", "inertia": "inertia"},
 }
 _OPTIONAL = {
-    "stiffness": {"E": "positive", "G": "positive", "I_bend": "positive", "J_torsion": "positive"},
+    "stiffness": {
+        "E": "modulus",
+        "G": "modulus",
+        "I_bend": "area_moment",
+        "J_torsion": "area_moment",
+    },
     "workspace": {"z": "range", "theta": "range", "phi": "range"},
     "gravity": {"g": "nonnegative"},
     "meta": {"name": "string", "description": "string"},
 }
 
 
+#: The range of each kind of value [SI]: (smallest magnitude, largest, unit). Outside it
+#: a value is not in SI units (e.g. mm for m) or is so extreme that the model's numbers
+#: overflow; either way an error, not a result full of nan.
+RANGES: dict[str, tuple[float, float, str]] = {
+    "length": (1e-5, 10.0, "m"),
+    "mass": (1e-9, 1e4, "kg"),
+    "inertia": (1e-16, 1e4, "kg m^2"),
+    "modulus": (1e6, 1e13, "Pa"),
+    "area_moment": (1e-16, 1e-2, "m^4"),
+    "position": (0.0, 10.0, "m"),
+    "gravity": (0.0, 100.0, "m/s^2"),
+}
+#: What each key's kind is checked as (see _check).
+_RANGE_OF = {"vec3": "position", "nonnegative": "gravity"}
+
+
 def _number(path: Path, key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(path, key, value, "expected a number")
-    if not math.isfinite(value):
+    try:
+        x = float(value)
+    except OverflowError:
+        raise ConfigError(path, key, value, "beyond the range of a float") from None
+    if not math.isfinite(x):
         raise ConfigError(path, key, value, "expected a finite number")
-    return float(value)
+    return x
+
+
+def _in_range(path: Path, key: str, kind: str, x: float, value: Any) -> None:
+    """ConfigError if |x| lies outside RANGES[kind] (0 allowed only where the range is)."""
+    lo, hi, unit = RANGES[kind]
+    if abs(x) > hi:
+        raise ConfigError(path, key, value, f"must be at most {hi:g} {unit} (SI units)")
+    if x != 0.0 and abs(x) < lo:
+        raise ConfigError(path, key, value, f"must be at least {lo:g} {unit} (SI units)")
 
 
 def _check(path: Path, key: str, kind: str, value: Any) -> Any:
@@ -172,13 +209,19 @@ def _check(path: Path, key: str, kind: str, value: Any) -> Any:
             raise ConfigError(path, key, value, "principal inertias must be positive [kg m^2]")
         if kind == "range" and not vals[0] < vals[1]:
             raise ConfigError(path, key, value, "expected [lower, upper] with lower < upper")
+        if kind == "range":
+            _in_range(path, key, "position", max(abs(v) for v in vals), value)
+        else:
+            for v in vals:
+                _in_range(path, key, "inertia" if kind == "inertia" else "position", v, value)
         return vals
     x = _number(path, key, value)
-    if kind in ("length", "mass", "positive") and x <= 0.0:
+    if kind in ("length", "mass", "modulus", "area_moment") and x <= 0.0:
         unit = {"length": " [m]", "mass": " [kg]"}.get(kind, "")
         raise ConfigError(path, key, value, f"must be positive{unit}")
     if kind == "nonnegative" and x < 0.0:
         raise ConfigError(path, key, value, "must be non-negative")
+    _in_range(path, key, _RANGE_OF.get(kind, kind), x, value)
     return x
 
 

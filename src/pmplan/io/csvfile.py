@@ -76,7 +76,7 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
                 path, f"<row {line}>", len(fields), f"expected {len(header)} values (the header)"
             )
         for j, field in enumerate(fields):
-            key = f"{header[j]} (row {line})"
+            key = f"{header[j]} (line {line})"
             if len(field) > MAX_FIELD_CHARS:
                 raise ConfigError(path, key, field[:20] + "...", "not a number (too long)")
             try:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import os
+import stat
 from pathlib import Path
 
 from pmplan.errors import ConfigError
@@ -68,20 +69,23 @@ def read_bytes(path: Path, kind: str, max_bytes: int = MAX_INPUT_BYTES) -> bytes
         raise ConfigError(path, "<file>", str(path), "a file name holds no NUL byte")
     try:
         st = os.stat(path)
-        if os.path.isdir(path):
-            raise ConfigError(path, "<file>", str(path), f"is a directory, not a {kind} file")
-        if not os.path.isfile(path):
-            raise ConfigError(path, "<file>", str(path), f"not a regular file (a {kind} file)")
-        if st.st_size > max_bytes:
-            raise ConfigError(
-                path, "<size>", st.st_size, f"larger than {max_bytes} bytes: not a {kind} file"
-            )
+    except OSError as exc:
+        raise ConfigError(path, "<file>", str(path), _os_reason(exc, kind)) from None
+    except ValueError as exc:  # e.g. a name os.stat refuses
+        raise ConfigError(path, "<file>", str(path), f"not a file name: {exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ConfigError(path, "<file>", str(path), f"is a directory, not a {kind} file")
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError(path, "<file>", str(path), f"not a regular file (a {kind} file)")
+    if st.st_size > max_bytes:
+        raise ConfigError(
+            path, "<size>", st.st_size, f"larger than {max_bytes} bytes: not a {kind} file"
+        )
+    try:
         with open(path, "rb") as fh:
             data = fh.read(max_bytes + 1)
     except OSError as exc:
         raise ConfigError(path, "<file>", str(path), _os_reason(exc, kind)) from None
-    except ValueError as exc:  # e.g. an embedded NUL that os.stat refuses
-        raise ConfigError(path, "<file>", str(path), f"not a file name: {exc}") from None
     if len(data) > max_bytes:
         raise ConfigError(path, "<size>", len(data), f"larger than {max_bytes} bytes")
     return data

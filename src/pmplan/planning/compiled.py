@@ -5,9 +5,17 @@ planner's per-point Hessian (about 39,000 instructions at every collocation poin
 and iteration) runs 6-15 times faster compiled. ``compiled(fns)`` generates C
 for the Functions, compiles it once (``gcc -O0`` by default: about 2 s; set
 PMPLAN_CFLAGS, e.g. "-O1", for faster code that takes longer to compile) into
-``$PMPLAN_CACHE`` (default ``~/.cache/pmplan``), keyed by the hash of the source,
-and loads it back. Without a working compiler the Functions are returned as they
-are, with a warning: results are the same, only slower.
+``$PMPLAN_CACHE`` (default ``$XDG_CACHE_HOME/pmplan`` or ``~/.cache/pmplan``), keyed
+by the hash of the source, and loads it back. Without a working compiler the
+Functions are returned as they are, with a warning: results are the same, only slower.
+
+The cache holds code that is loaded into the process, so it must be private: the
+directory is created 0700, and is used only if it is owned by the current user and
+writable by nobody else (``private_cache_dir``); a library is loaded only if it is a
+regular file owned by the user and not group- or world-writable. When no such
+directory can be had (an unwritable home, a cache owned by someone else), compiled
+code is not cached and not loaded: the Functions run in CasADi's virtual machine, with
+a warning. There is no shared fallback directory under /tmp.
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import tempfile
 import warnings
@@ -22,14 +31,55 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compiled", "cache_dir"]
+__all__ = ["compiled", "cache_dir", "private_cache_dir"]
 
 _LOADED: dict[str, list[ca.Function]] = {}
 
 
 def cache_dir() -> Path:
-    """Where compiled libraries are kept ($PMPLAN_CACHE or ~/.cache/pmplan)."""
-    return Path(os.environ.get("PMPLAN_CACHE", Path.home() / ".cache" / "pmplan"))
+    """Where compiled libraries are kept ($PMPLAN_CACHE, $XDG_CACHE_HOME/pmplan or
+    ~/.cache/pmplan)."""
+    if os.environ.get("PMPLAN_CACHE"):
+        return Path(os.environ["PMPLAN_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "pmplan"
+
+
+def _private(st: os.stat_result) -> bool:
+    """Owned by this user and writable by no one else."""
+    return st.st_uid == os.getuid() and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+
+
+def private_cache_dir() -> Path | None:
+    """The cache directory, created 0700 if needed; None (with the reason warned) if it
+    cannot be created or is not private to this user (module docstring)."""
+    d = cache_dir()
+    try:
+        d.parent.mkdir(parents=True, exist_ok=True)
+        d.mkdir(mode=0o700, exist_ok=True)
+        st = os.lstat(d)
+    except OSError as exc:
+        reason = f"cannot create it ({exc.strerror or exc})"
+    else:
+        if not stat.S_ISDIR(st.st_mode):
+            reason = "not a directory (a symbolic link or a file)"
+        elif not _private(st):
+            reason = "owned by another user or writable by others"
+        else:
+            return d
+    warnings.warn(
+        f"compile cache {d}: {reason}: using CasADi's virtual machine (slower)", stacklevel=3
+    )
+    return None
+
+
+def _loadable(lib: Path) -> bool:
+    """A cached library may be loaded: a regular file, ours, writable by no one else."""
+    try:
+        st = os.lstat(lib)
+    except OSError:
+        return False
+    return stat.S_ISREG(st.st_mode) and _private(st)
 
 
 def _compiler() -> str | None:
@@ -57,12 +107,17 @@ def compiled(fns: list[ca.Function], tag: str = "pmplan") -> list[ca.Function]:
     key = hashlib.sha256(source + " ".join(flags).encode()).hexdigest()[:16]
     if key in _LOADED:
         return _LOADED[key]
-    lib = cache_dir() / f"{tag}_{key}.so"
-    try:
-        lib.parent.mkdir(parents=True, exist_ok=True)
-    except OSError:  # an unwritable home: a cache beside the other temporary files
-        lib = Path(tempfile.gettempdir()) / "pmplan-cache" / lib.name
-        lib.parent.mkdir(parents=True, exist_ok=True)
+    directory = private_cache_dir()
+    if directory is None:
+        return list(fns)
+    lib = directory / f"{tag}_{key}.so"
+    if (lib.exists() or lib.is_symlink()) and not _loadable(lib):
+        warnings.warn(
+            f"compile cache: {lib} is not a regular file private to this user: not loaded; "
+            "using CasADi's virtual machine (slower)",
+            stacklevel=2,
+        )
+        return list(fns)
     if not lib.exists():
         with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
             src = Path(tmp, f"{tag}.c")
@@ -83,6 +138,7 @@ def compiled(fns: list[ca.Function], tag: str = "pmplan") -> list[ca.Function]:
                     stacklevel=2,
                 )
                 return list(fns)
+            out.chmod(0o700)  # private whatever the umask (see _loadable)
             os.replace(out, lib)  # atomic: concurrent builds of the same key agree
     loaded = [ca.external(fn.name(), str(lib)) for fn in fns]
     _LOADED[key] = loaded

@@ -55,7 +55,7 @@ def _parse_rows(path: Path, text: str) -> tuple[list[str], list[tuple[int, list[
             if any(f.strip() for f in fields):
                 rows.append((reader.line_num, fields))
     except csv.Error as exc:
-        raise ConfigError(path, f"<row {reader.line_num}>", str(exc), "not a CSV file") from None
+        raise ConfigError(path, f"<line {reader.line_num}>", str(exc), "not a CSV file") from None
     if not rows:
         raise ConfigError(path, "<header>", None, "an empty file: expected a header row")
     return [h.strip() for h in rows[0][1]], rows[1:]
@@ -73,7 +73,7 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     for i, (line, fields) in enumerate(rows):
         if len(fields) != len(header):
             raise ConfigError(
-                path, f"<row {line}>", len(fields), f"expected {len(header)} values (the header)"
+                path, f"<line {line}>", len(fields), f"expected {len(header)} values (the header)"
             )
         for j, field in enumerate(fields):
             key = f"{header[j]} (line {line})"

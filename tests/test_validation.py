@@ -1,0 +1,468 @@
+"""Issue 12: every reproducer class of the issue, as a named regression test.
+
+Each bad input is a one-line error naming the file (or argument), the key or row and
+the value, with exit status 2 (1 for a failed solve, 130 for an interrupt), no
+traceback, no output written; results are written atomically, never replacing
+another without --force.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import signal
+import stat
+import threading
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_run import check_result_dir, leftovers, run
+
+from pmplan.errors import ConfigError, NonFiniteError, SolveError
+from pmplan.io.csvfile import read_trajectory, write_csv
+from pmplan.io.output import OutputExistsError, atomic_output_dir, write_json
+from pmplan.model.params import PhysicalConsistencyWarning, load_robot_params
+from pmplan.model.presets import preset_path
+from pmplan.planning import compiled
+from pmplan.planning.problem_file import load_problem
+from pmplan.planning.validate import MIN_INTERVALS
+
+warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
+
+ROBOT = preset_path("paper")
+PAPER_ROBOT_TEXT = ROBOT.read_text()
+
+PROBLEM = """robot = "paper"
+[horizon]
+duration = 0.5
+[start]
+eta = [0.020, -0.17, -0.17]
+[end]
+eta = [0.080, 0.17, 0.17]
+[objective]
+force_l2 = 1.0
+[transcription]
+intervals = 4
+[ipopt]
+max_iter = 3
+"""
+
+PATH_PROBLEM = """robot = "paper"
+[path]
+waypoints = [[0.020, -0.17, -0.17], [0.080, 0.17, 0.17]]
+gridpoints = 50
+[horizon]
+duration = "free"
+upper = 2.0
+guess = 0.3
+[objective]
+time = 1.0
+[limits]
+f_max = 300.0
+"""
+
+CSV = "t,z,theta,phi\n0.0,0.05,0.0,0.0\n0.5,0.06,0.01,0.01\n1.0,0.05,0.0,0.0\n"
+
+
+def write(tmp_path: Path, name: str, text: str | bytes) -> Path:
+    p = tmp_path / name
+    p.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return p
+
+
+def config_error(path: Path, key: str | None = None) -> ConfigError:
+    """The ConfigError of loading a problem file; asserts it names the file (and key)."""
+    with pytest.raises(ConfigError) as info:
+        load_problem(path)
+    msg = str(info.value)
+    assert str(path) in msg, msg
+    if key is not None:
+        assert f"'{key}'" in msg, f"expected key {key!r} in: {msg}"
+    assert "\n" not in msg, msg
+    return info.value
+
+
+# ---- tracebacks instead of an error -----------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["problem", "robot", "csv"])
+def test_non_utf8_bytes_are_an_error_naming_the_line(tmp_path, capsys, kind):
+    bad = b"\n# \xff\xfe not utf-8\n"
+    if kind == "problem":
+        argv = ["solve", write(tmp_path, "p.toml", PROBLEM.encode() + bad)]
+    elif kind == "robot":
+        argv = ["forces", "--robot", write(tmp_path, "r.toml", PAPER_ROBOT_TEXT.encode() + bad)]
+    else:
+        argv = ["forces", "--trajectory", write(tmp_path, "t.csv", CSV.encode() + bad)]
+    r = run([*argv, "--out", tmp_path / "out"], capsys).check(bad_input=True)
+    assert "not UTF-8" in r.err and "<line" in r.err, r.err
+    assert not (tmp_path / "out").exists()
+
+
+def test_integer_beyond_float_range(tmp_path):
+    p = write(tmp_path, "p.toml", PROBLEM.replace("duration = 0.5", "duration = 1" + "0" * 400))
+    err = config_error(p, "horizon.duration")
+    assert "beyond the range of a float" in str(err)
+
+
+def test_array_nested_thousands_deep(tmp_path):
+    p = write(tmp_path, "p.toml", PROBLEM + "deep = " + "[" * 5000 + "]" * 5000 + "\n")
+    assert "nested too deeply" in str(config_error(p))
+
+
+def test_nul_byte_in_robot_string(tmp_path):
+    p = write(tmp_path, "p.toml", PROBLEM.replace('robot = "paper"', 'robot = "pa\\u0000per"'))
+    assert "control character" in str(config_error(p, "robot"))
+
+
+def test_symlink_loop_long_name_and_unreadable_file(tmp_path, monkeypatch):
+    loop = tmp_path / "loop.toml"
+    os.symlink(tmp_path / "other.toml", loop)
+    os.symlink(loop, tmp_path / "other.toml")
+    assert "loop of symbolic links" in str(config_error(loop))
+    assert "file name too long" in str(config_error(tmp_path / ("x" * 300 + ".toml")))
+    p = write(tmp_path, "p.toml", PROBLEM)
+    p.chmod(0)
+    if os.access(p, os.R_OK):  # root reads anything: make open() refuse as for a user
+
+        def refuse(*args, **kwargs):
+            raise PermissionError(13, "Permission denied", str(p))
+
+        monkeypatch.setattr("pmplan.io.files.open", refuse, raising=False)
+    assert "permission denied" in str(config_error(p))
+
+
+def test_unwritable_out_parent_is_bad_input(tmp_path, capsys):
+    blocker = write(tmp_path, "file", "not a directory")
+    r = run(["forces", "--samples", "5", "--out", blocker / "sub" / "out"], capsys)
+    r.check(bad_input=True)
+    assert "cannot create its parent" in r.err, r.err
+
+
+def test_csv_directory_blank_lines_and_huge_field(tmp_path, capsys):
+    (tmp_path / "dir.csv").mkdir()
+    r = run(["forces", "--trajectory", tmp_path / "dir.csv", "--out", tmp_path / "o"], capsys)
+    assert "is a directory" in r.check(bad_input=True).err
+    blank = write(tmp_path, "blank.csv", CSV + "\n\n  \n")
+    assert read_trajectory(blank).t.size == 3, "blank lines after the data are skipped"
+    one_row = write(tmp_path, "one.csv", "t,z,theta,phi\n0,0.05,0,0\n\n\n")
+    r = run(["forces", "--trajectory", one_row, "--out", tmp_path / "o"], capsys)
+    assert "at least 2 rows" in r.check(bad_input=True).err
+    huge = write(tmp_path, "huge.csv", CSV + "1.5," + "9" * 200_000 + ",0,0\n")
+    r = run(["reactions", "--trajectory", huge, "--out", tmp_path / "o"], capsys)
+    r.check(bad_input=True)
+    assert "huge.csv" in r.err and "line 5" in r.err, r.err
+
+
+def test_coinciding_waypoints_and_constant_pose_csv_path(tmp_path):
+    same = PATH_PROBLEM.replace(
+        "[[0.020, -0.17, -0.17], [0.080, 0.17, 0.17]]",
+        "[[0.020, -0.17, -0.17], [0.020, -0.17, -0.17], [0.080, 0.17, 0.17]]",
+    )
+    assert "coincide" in str(config_error(write(tmp_path, "p.toml", same), "path.waypoints"))
+    write(tmp_path, "still.csv", "t,z,theta,phi\n0,0.05,0,0\n1,0.05,0,0\n")
+    still = PATH_PROBLEM.replace(
+        "waypoints = [[0.020, -0.17, -0.17], [0.080, 0.17, 0.17]]", 'trajectory = "still.csv"'
+    )
+    err = config_error(write(tmp_path, "q.toml", still), "path.trajectory")
+    assert "does not move" in str(err)
+
+
+def test_retime_path_without_limits(tmp_path, capsys):
+    p = write(tmp_path, "p.toml", PATH_PROBLEM.replace("f_max = 300.0", ""))
+    r = run(["retime", p, "--out", tmp_path / "o"], capsys).check(bad_input=True)
+    assert "needs one of f_max, q_d_max, eta_d_max" in r.err, r.err
+
+
+@pytest.mark.parametrize(
+    "option, reason",
+    [
+        ('hessian_approximation = "bogus"', "valid: exact, limited-memory"),
+        ("tol = -1", "out of range"),
+        ('max_iter = "ten"', "wrong type"),
+        ("no_such_option = 1", "not an IPOPT option"),
+        ("tol = nan", "finite"),
+    ],
+)
+def test_ipopt_options_checked_at_load(tmp_path, capsys, option, reason):
+    p = write(tmp_path, "p.toml", PROBLEM.replace("max_iter = 3", option))
+    err = str(config_error(p))
+    assert reason in err and "ipopt." in err, err
+    r = run(["solve", p, "--out", tmp_path / "o"], capsys).check(bad_input=True)
+    assert reason in r.err
+
+
+@pytest.mark.parametrize("duration", ["5e-324", "1e300", "0.0001", "1e4"])
+def test_duration_out_of_range(tmp_path, duration):
+    p = write(tmp_path, "p.toml", PROBLEM.replace("duration = 0.5", f"duration = {duration}"))
+    assert "must lie in" in str(config_error(p, "horizon.duration"))
+
+
+@pytest.mark.parametrize("command", ["forces", "reactions", "retime"])
+@pytest.mark.parametrize("samples", ["0", "-1", "1", "two"])
+def test_samples_below_two(tmp_path, capsys, command, samples):
+    target = [write(tmp_path, "p.toml", PATH_PROBLEM)] if command == "retime" else []
+    r = run([command, *target, "--samples", samples, "--out", tmp_path / "o"], capsys)
+    assert "--samples" in r.check(bad_input=True).err
+
+
+@pytest.mark.parametrize("name", ["x" * 300, "", ".", "..", "../x", "/abs/x", "a/b", "-rf"])
+def test_result_name_must_be_a_file_name(tmp_path, name):
+    p = write(tmp_path, "p.toml", f"name = {json.dumps(name)}\n" + PROBLEM)
+    config_error(p, "name")
+
+
+# ---- exit 0 with NaN or Infinity written -----------------------------------------------
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_non_finite_derivative_columns(tmp_path, capsys, value):
+    text = "t,z,theta,phi,z_d,theta_d,phi_d\n0,0.05,0,0,0,0,0\n1,0.05,0,0,0," + value + ",0\n"
+    csv = write(tmp_path, "t.csv", text)
+    for command in ("forces", "reactions"):
+        r = run([command, "--trajectory", csv, "--out", tmp_path / command], capsys)
+        assert "theta_d (line 3)" in r.check(bad_input=True).err, r.err
+        assert not (tmp_path / command).exists()
+
+
+@pytest.mark.parametrize(
+    "old, new, key",
+    [
+        ("[platform]\nmass = 10.0", "[platform]\nmass = 1e300", "platform.mass"),
+        ("[meta]", "[stiffness]\nI_bend = 5e-324\n[meta]", "stiffness.I_bend"),
+        ("[meta]", "[stiffness]\nE = 1e300\n[meta]", "stiffness.E"),
+        ("l1 = 0.030", "l1 = 30.0", "geometry.l1"),
+    ],
+)
+def test_extreme_robot_values_are_refused(tmp_path, capsys, old, new, key):
+    assert old in PAPER_ROBOT_TEXT
+    robot = write(tmp_path, "r.toml", PAPER_ROBOT_TEXT.replace(old, new))
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        load_robot_params(robot)
+    r = run(["reactions", "--robot", robot, "--samples", "5", "--out", tmp_path / "o"], capsys)
+    assert "SI units" in r.check(bad_input=True).err
+
+
+def test_summary_json_is_strict_and_nothing_is_written(tmp_path):
+    out = tmp_path / "res"
+    with pytest.raises(NonFiniteError, match="peak"):
+        with atomic_output_dir(out) as tmp:
+            write_csv(tmp / "a.csv", {"t": np.arange(3.0)})
+            write_json(tmp / "summary.json", {"peak": np.array([1.0, np.nan])})
+    assert not out.exists() and not leftovers(tmp_path)
+    with pytest.raises(NonFiniteError, match="'f1' row 2"):
+        write_csv(tmp_path / "b.csv", {"f1": np.array([0.0, np.inf])})
+    assert not (tmp_path / "b.csv").exists()
+
+
+# ---- bad input accepted -----------------------------------------------------------------
+
+
+def test_retime_gridpoints_zero_and_samples_one(tmp_path, capsys):
+    p = write(tmp_path, "p.toml", PATH_PROBLEM)
+    r = run(["retime", p, "--gridpoints", "0", "--out", tmp_path / "o"], capsys)
+    assert "--gridpoints" in r.check(bad_input=True).err
+    r = run(["retime", p, "--samples", "10", "--out", tmp_path / "o"], capsys)
+    assert "fewer than the 50 gridpoints" in r.check(bad_input=True).err
+
+
+def test_dme_heights_nan(tmp_path, capsys):
+    r = run(["dme", "--heights", "nan", "--out", tmp_path / "o"], capsys).check(bad_input=True)
+    assert "--heights" in r.err
+
+
+def test_two_intervals_refused(tmp_path):
+    assert MIN_INTERVALS == 3
+    p = write(tmp_path, "p.toml", PROBLEM.replace("intervals = 4", "intervals = 2"))
+    config_error(p, "transcription.intervals")
+
+
+# ---- data loss --------------------------------------------------------------------------
+
+
+def test_force_never_replaces_a_directory_that_is_not_a_result(tmp_path, capsys):
+    results = tmp_path / "results"
+    (results / "mine").mkdir(parents=True)
+    (results / "mine" / "thesis.tex").write_text("precious")
+    r = run(["forces", "--samples", "5", "--out", results, "--force"], capsys)
+    assert "not a pmplan result" in r.check(bad_input=True).err
+    assert (results / "mine" / "thesis.tex").read_text() == "precious"
+
+
+def test_out_file_force_leaves_nothing_behind(tmp_path, capsys):
+    f = write(tmp_path, "afile", "data")
+    r = run(["forces", "--samples", "5", "--out", f, "--force"], capsys).check(bad_input=True)
+    assert "not a directory" in r.err
+    assert f.read_text() == "data" and not leftovers(tmp_path)
+
+
+def test_concurrent_writers_never_replace_each_other(tmp_path):
+    """Interleaved: both fill their directory, the first commits, the second fails."""
+    out = tmp_path / "same"
+    with pytest.raises(OutputExistsError, match="another run"):
+        with atomic_output_dir(out) as tmp_b:
+            with atomic_output_dir(out) as tmp_a:
+                (tmp_a / "summary.json").write_text('{"run": "a"}')
+            (tmp_b / "summary.json").write_text('{"run": "b"}')
+    assert json.loads((out / "summary.json").read_text()) == {"run": "a"}
+    assert not leftovers(tmp_path)
+
+
+def test_concurrent_threads_one_winner(tmp_path):
+    out, n = tmp_path / "race", 8
+    barrier, outcome = threading.Barrier(n), []
+
+    def writer(k: int) -> None:
+        try:
+            with atomic_output_dir(out) as tmp:
+                (tmp / "summary.json").write_text(json.dumps({"run": k}))
+                barrier.wait(timeout=30)
+            outcome.append(("ok", k))
+        except OutputExistsError:
+            outcome.append(("exists", k))
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(n)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    winners = [k for what, k in outcome if what == "ok"]
+    assert len(winners) == 1 and len(outcome) == n, outcome
+    assert json.loads((out / "summary.json").read_text()) == {"run": winners[0]}
+    assert not leftovers(tmp_path)
+
+
+def test_result_permissions_follow_the_umask(tmp_path, capsys):
+    old = os.umask(0o022)
+    try:
+        run(["forces", "--samples", "5", "--out", tmp_path / "o"], capsys).check()
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "o").stat().st_mode) == 0o755
+    assert stat.S_IMODE((tmp_path / "o" / "forces.csv").stat().st_mode) == 0o644
+
+
+# ---- messages ---------------------------------------------------------------------------
+
+
+def test_bad_pose_in_a_csv_names_file_and_row(tmp_path, capsys):
+    csv = write(tmp_path, "t.csv", CSV.replace("0.5,0.06,0.01,0.01", "0.5,0.5,0.01,0.01"))
+    r = run(["forces", "--trajectory", csv, "--out", tmp_path / "o"], capsys)
+    assert "t.csv" in r.check(bad_input=True).err and "data row 2" in r.err, r.err
+
+
+def test_bad_pose_along_a_path_names_it(tmp_path):
+    p = PATH_PROBLEM.replace("[0.080, 0.17, 0.17]]", "[0.050, 0.0, 0.0], [0.080, 0.5, 0.17]]")
+    err = str(config_error(write(tmp_path, "p.toml", p)))
+    assert "path" in err and "eta =" in err, err
+
+
+def test_sigint_is_status_130(tmp_path, capsys, monkeypatch):
+    import pmplan.cli.forces as forces
+
+    def interrupted_solve(args):
+        os.kill(os.getpid(), signal.SIGINT)  # CasADi turns it into a solver status
+        raise SolveError("IPOPT did not succeed: status NonIpopt_Exception_Thrown")
+
+    monkeypatch.setattr(forces, "run", interrupted_solve)
+    r = run(["forces"], capsys).check()
+    assert r.status == 130 and "interrupted" in r.err, r.err
+
+    def interrupted_before(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(forces, "run", interrupted_before)
+    r = run(["forces"], capsys).check()
+    assert r.status == 130 and "interrupted" in r.err, r.err
+
+
+# ---- found by reading the code ----------------------------------------------------------
+
+
+def test_eta_ddd_max_along_a_path_is_refused(tmp_path, capsys):
+    p = write(tmp_path, "p.toml", PATH_PROBLEM + "eta_ddd_max = 100.0\n")
+    assert "not enforced along a [path]" in str(config_error(p, "limits.eta_ddd_max"))
+    r = run(["retime", p, "--out", tmp_path / "o"], capsys).check(bad_input=True)
+    assert "eta_ddd_max" in r.err
+
+
+def test_problem_built_in_code_is_validated(tmp_path):
+    problem = load_problem(write(tmp_path, "p.toml", PROBLEM))
+    bad = [
+        ({"objective": {"force_l3": 1.0}}, "objective.force_l3", "unknown term"),
+        ({"objective": {"force_l2": 0.0}}, "objective", "positive weight"),
+        ({"name": "../escape"}, "name", "path separator"),
+        (
+            {"limits": dataclasses.replace(problem.limits, f_max=np.array([np.nan, 1, 1]))},
+            "limits.f_max",
+            "finite",
+        ),
+        (
+            {"horizon": dataclasses.replace(problem.horizon, duration=1e300)},
+            "horizon.duration",
+            "must lie in",
+        ),
+        (
+            {"transcription": dataclasses.replace(problem.transcription, intervals=2)},
+            "transcription.intervals",
+            "between",
+        ),
+    ]
+    for change, key, reason in bad:
+        with pytest.raises(ConfigError) as info:
+            dataclasses.replace(problem, **change)
+        assert info.value.key == key and reason in info.value.reason, (change, str(info.value))
+
+
+def test_start_inside_the_singular_margin_found_at_load(tmp_path):
+    p = write(tmp_path, "p.toml", PROBLEM + "[limits]\nsingular_margin = 0.9\n")
+    err = config_error(p, "limits.singular_margin")
+    assert "start.eta at eta = [0.02, -0.17, -0.17]" in str(err), str(err)
+
+
+def test_one_compatibility_default():
+    from pmplan.analysis.reactions import DEFAULT_COMPATIBILITY, deformation
+    from pmplan.cli.app import build_parser
+    from pmplan.model.robot import Robot
+    from pmplan.planning.problem import Problem
+
+    parsed = build_parser().parse_args(["reactions"])
+    field = {f.name: f.default for f in dataclasses.fields(Problem)}["compatibility"]
+    assert parsed.compatibility == field == DEFAULT_COMPATIBILITY == "energy"
+    robot = Robot.preset("paper")
+    eta = np.array([[0.0792, np.radians(9.73), np.radians(9.73)]])
+    zero = np.zeros((1, 3))
+    d_default = deformation(robot, eta, zero, zero)
+    d_energy = deformation(robot, eta, zero, zero, "energy")
+    np.testing.assert_array_equal(d_default.deflection, d_energy.deflection)
+
+
+def test_compile_cache_private_to_the_user(tmp_path, monkeypatch):
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)
+    monkeypatch.setenv("PMPLAN_CACHE", str(shared))
+    with pytest.warns(UserWarning, match="writable by others"):
+        assert compiled.private_cache_dir() is None
+    mine = tmp_path / "mine"
+    monkeypatch.setenv("PMPLAN_CACHE", str(mine))
+    assert compiled.private_cache_dir() == mine
+    assert stat.S_IMODE(mine.stat().st_mode) == 0o700
+    monkeypatch.setattr(os, "getuid", lambda: os.stat(mine).st_uid + 1)
+    with pytest.warns(UserWarning, match="owned by another user"):
+        assert compiled.private_cache_dir() is None
+    assert "pmplan-cache" not in Path(compiled.__file__).read_text()
+
+
+def test_summary_records_provenance(tmp_path, capsys):
+    robot = write(tmp_path, "r.toml", PAPER_ROBOT_TEXT)
+    run(["forces", "--robot", robot, "--samples", "5", "--out", tmp_path / "o"], capsys).check()
+    prov = check_result_dir(tmp_path / "o")["provenance"]
+    assert prov["versions"]["casadi"] and prov["versions"]["ipopt"], prov
+    assert prov["versions"]["pmplan"], prov
+    sha = hashlib.sha256(robot.read_bytes()).hexdigest()
+    assert prov["input_files"]["robot"]["sha256"] == sha, prov

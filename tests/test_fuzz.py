@@ -1,0 +1,379 @@
+"""Issue 12: the error promise under fuzzing (hypothesis).
+
+Generated problem files, robot files, trajectory CSVs and argument lists go through
+the API and the command line. Every outcome is classified: a result (status 0, its
+files complete, strict JSON, every value finite) or an error of the documented kind
+(ConfigError / PoseError from the API; one line and status 2, or 1 for a failed
+solve, from the CLI). Counted as failures: a traceback or any other exception, an
+internal error, a foreign line on stderr, status 0 on input known to be bad, a
+non-finite value written, a temporary directory left behind, an existing result
+replaced without --force.
+
+``make test`` runs FAST_EXAMPLES cases in all; the slow suite ``SLOW_FACTOR`` times as
+many (at least 1,000).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from cli_run import check_result_dir, leftovers, run
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pmplan.errors import ConfigError, PoseError
+from pmplan.io.toml import read_toml
+from pmplan.model.params import PhysicalConsistencyWarning, load_robot_params
+from pmplan.model.presets import preset_path
+from pmplan.model.robot import Robot
+from pmplan.planning import problem_file
+from pmplan.planning.problem import Problem
+
+warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
+
+#: Cases per generator in `make test` (130 in all) and the factor of the slow suite (1,300).
+FAST_EXAMPLES = {"problem": 50, "robot": 50, "csv": 15, "argv": 15}
+SLOW_FACTOR = 10
+SPEEDS = [
+    pytest.param(1, id="fast"),
+    pytest.param(SLOW_FACTOR, id="slow", marks=pytest.mark.slow),
+]
+
+PAPER = preset_path("paper")
+ROBOT_DATA = read_toml(PAPER, "robot")
+OK_PROBLEM: dict[str, Any] = {
+    "robot": "paper",
+    "name": "fuzz",
+    "horizon": {"duration": 0.5},
+    "start": {"eta": [0.02, -0.17, -0.17]},
+    "end": {"eta": [0.08, 0.17, 0.17]},
+    "objective": {"force_l2": 1.0},
+    "limits": {"reach_margin": 0.05},
+    "transcription": {"intervals": 4, "degree": 2},
+    "ipopt": {"max_iter": 2},
+}
+PATH_PROBLEM: dict[str, Any] = {
+    "robot": "paper",
+    "name": "fuzzpath",
+    "path": {"waypoints": [[0.02, -0.17, -0.17], [0.08, 0.17, 0.17]], "gridpoints": 20},
+    "horizon": {"duration": "free", "upper": 2.0, "guess": 0.3},
+    "objective": {"time": 1.0},
+    "limits": {"f_max": 300.0},
+}
+
+# ---- values and TOML --------------------------------------------------------------------
+
+#: Values no key accepts (TOML allows them; pmplan files never do).
+BAD_FLOATS = st.sampled_from([math.nan, math.inf, -math.inf])
+BAD_INTS = st.sampled_from([10**400, -(10**400), 2**64])
+SCALARS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-2.0, 2.0),
+    st.sampled_from([5e-324, 1e300, -1e300, 0.0, 1e-9]),
+    st.integers(-(10**6), 10**6),
+    BAD_INTS,
+    st.booleans(),
+    st.text(max_size=8),
+)
+VALUES = st.recursive(
+    SCALARS, lambda inner: st.lists(inner, max_size=4), max_leaves=8
+) | st.integers(1, 3000).map(lambda n: _Deep(n))
+
+
+class _Deep:
+    """An array nested n deep (written as n '[' then n ']')."""
+
+    def __init__(self, n: int):
+        self.n = n
+
+
+def toml_value(v: Any) -> str:
+    """TOML text of a value (floats as TOML spells nan, inf)."""
+    if isinstance(v, _Deep):
+        return "[" * v.n + "]" * v.n
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return (
+            "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+        )
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise TypeError(type(v))
+
+
+def toml_text(data: dict[str, Any]) -> str:
+    """TOML text of top-level keys and one level of tables."""
+    lines = [f"{k} = {toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for name, table in data.items():
+        if isinstance(table, dict):
+            lines.append(f"[{name}]")
+            lines += [f"{k} = {toml_value(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"
+
+
+@st.composite
+def mutated(draw: st.DrawFn, base: dict[str, Any], keys: list[str]) -> tuple[bytes, bool]:
+    """(file bytes, known_bad) from ``base`` with some keys replaced, removed or added,
+    then perhaps a byte-level corruption. known_bad: a value no key accepts."""
+    data = json.loads(json.dumps(base))
+    bad = False
+    for _ in range(draw(st.integers(0, 3))):
+        key = draw(st.sampled_from(keys + ["bogus.key", "colour"]))
+        section, _, name = key.rpartition(".")
+        table = data.setdefault(section, {}) if section else data
+        if not isinstance(table, dict):
+            continue
+        action = draw(st.sampled_from(["value", "bad", "drop"]))
+        if action == "drop":
+            table.pop(name, None)
+        elif action == "bad":
+            table[name] = draw(st.one_of(BAD_FLOATS, BAD_INTS))
+            bad = True
+        else:
+            table[name] = draw(VALUES)
+    text = toml_text(data).encode()
+    corruption = draw(st.sampled_from(["none", "none", "bytes", "truncate"]))
+    if corruption == "bytes":
+        at = draw(st.integers(0, len(text)))
+        text = text[:at] + draw(st.binary(min_size=1, max_size=6)) + text[at:]
+    elif corruption == "truncate":
+        text = text[: draw(st.integers(0, len(text)))]
+    return text, bad
+
+
+def problem_keys(base: dict[str, Any]) -> list[str]:
+    keys = ["robot", "name", "description"]
+    for section in ("horizon", "start", "end", "objective", "limits", "transcription", "ipopt"):
+        keys += [f"{section}.{k}" for k in problem_file._SECTIONS.get(section, ())]
+    keys += ["ipopt.tol", "ipopt.max_iter", "ipopt.hessian_approximation", "path.gridpoints"]
+    return sorted(set(keys) | {f"{s}.{k}" for s, t in base.items() if isinstance(t, dict)
+                               for k in t})  # fmt: skip
+
+
+ROBOT_KEYS = sorted(
+    [f"{s}.{k}" for s, t in ROBOT_DATA.items() for k in t]
+    + ["stiffness.E", "stiffness.G", "stiffness.I_bend", "stiffness.J_torsion", "gravity.g"]
+    + ["workspace.z", "workspace.theta"]
+)
+
+# ---- a robot loaded once per file content (Robot.from_file builds CasADi Functions) -----
+
+_ROBOTS: dict[tuple[str, bytes], Robot] = {}
+_from_file: Callable[..., Robot] = Robot.from_file.__func__  # type: ignore[attr-defined]
+
+
+def _cached_from_file(cls: type[Robot], path: str | Path) -> Robot:
+    key = (str(path), Path(path).read_bytes())
+    if key not in _ROBOTS:
+        _ROBOTS[key] = _from_file(cls, path)
+    return _ROBOTS[key]
+
+
+@pytest.fixture
+def cached_robots(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(Robot, "from_file", classmethod(_cached_from_file))
+
+
+def _settings(n: int) -> settings:
+    return settings(
+        max_examples=n,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+    )
+
+
+# ---- the API ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("speed", SPEEDS)
+def test_fuzz_problem_files_through_the_api(tmp_path, cached_robots, speed):
+    path = tmp_path / "problem.toml"
+    bases = [OK_PROBLEM, PATH_PROBLEM]
+
+    @_settings(FAST_EXAMPLES["problem"] * speed)
+    @given(st.sampled_from([0, 1]).flatmap(lambda i: mutated(bases[i], problem_keys(bases[i]))))
+    def case(sample: tuple[bytes, bool]) -> None:
+        text, bad = sample
+        path.write_bytes(text)
+        try:
+            problem = problem_file.load_problem(path)
+        except (ConfigError, PoseError) as exc:
+            msg = str(exc)
+            assert "\n" not in msg, msg
+            assert isinstance(exc, PoseError) or str(path) in msg, msg
+            return
+        assert not bad, f"accepted a bad value:\n{text.decode(errors='replace')}"
+        assert isinstance(problem, Problem)
+        assert math.isfinite(problem.horizon.guess) and problem.transcription.intervals >= 3
+
+    case()
+
+
+@pytest.mark.parametrize("speed", SPEEDS)
+def test_fuzz_robot_files_through_the_api(tmp_path, speed):
+    path = tmp_path / "robot.toml"
+
+    @_settings(FAST_EXAMPLES["robot"] * speed)
+    @given(mutated(ROBOT_DATA, ROBOT_KEYS))
+    def case(sample: tuple[bytes, bool]) -> None:
+        text, bad = sample
+        path.write_bytes(text)
+        try:
+            params = load_robot_params(path)
+        except ConfigError as exc:
+            assert str(path) in str(exc) and "\n" not in str(exc), str(exc)
+            return
+        assert not bad, f"accepted a bad value:\n{text.decode(errors='replace')}"
+        values = [params.g, params.stiffness.E, params.stiffness.I_bend, params.platform.mass]
+        assert all(math.isfinite(v) and abs(v) < 1e14 for v in values), params
+
+    case()
+
+
+# ---- the command line -------------------------------------------------------------------
+
+CSV_COLUMNS = ["t", "z", "theta", "phi", "z_d", "theta_d", "phi_d", "z_dd", "theta_dd", "phi_dd"]
+CELL = st.one_of(
+    st.floats(-0.2, 0.2).map(repr),
+    st.sampled_from(["nan", "inf", "-inf", "1e400", "", "x", "1,2", '"0.1"', "9" * 400]),
+)
+
+
+@st.composite
+def csv_files(draw: st.DrawFn) -> tuple[bytes, bool]:
+    """(bytes, known_bad): a trajectory CSV, valid-looking or not."""
+    cols = ["t", "z", "theta", "phi"] + draw(
+        st.sampled_from([[], CSV_COLUMNS[4:7], CSV_COLUMNS[4:]])
+    )
+    n = draw(st.integers(0, 6))
+    rows, bad = [], False
+    for k in range(n):
+        z, th, ph = (
+            draw(st.floats(0.03, 0.07)),
+            draw(st.floats(-0.1, 0.1)),
+            draw(st.floats(-0.1, 0.1)),
+        )
+        row = [repr(0.1 * k), repr(z), repr(th), repr(ph)] + ["0.0"] * (len(cols) - 4)
+        if draw(st.integers(0, 3)) == 0:
+            j = draw(st.integers(0, len(cols) - 1))
+            row[j] = draw(CELL)
+            bad = bad or row[j] in ("nan", "inf", "-inf", "1e400", "", "x", '"0.1"', "9" * 400)
+        rows.append(",".join(row))
+    if draw(st.booleans()):
+        rows.insert(draw(st.integers(0, len(rows))), "")
+    text = ",".join(cols) + "\n" + "\n".join(rows) + "\n"
+    bad = bad or n < 2
+    return text.encode(), bad
+
+
+def _existing_result(out: Path) -> None:
+    out.mkdir(parents=True)
+    (out / "summary.json").write_text('{"keep": true}')
+
+
+def _check_outcome(r: Any, out: Path, existed: bool, force: bool, bad: bool) -> None:
+    r.check(bad_input=bad or (existed and not force))
+    if existed and (r.status != 0 or not force):
+        assert json.loads((out / "summary.json").read_text()) == {"keep": True}, "result lost"
+    if r.status == 0:
+        check_result_dir(out)
+    elif not existed:
+        assert not out.exists(), f"{out}: written by a failed run"
+    assert not leftovers(out.parent), leftovers(out.parent)
+
+
+@pytest.mark.parametrize("speed", SPEEDS)
+def test_fuzz_trajectory_csvs_through_the_cli(tmp_path, capsys, cached_robots, speed):
+    csv = tmp_path / "t.csv"
+    counter = iter(range(10**9))
+
+    @_settings(FAST_EXAMPLES["csv"] * speed)
+    @given(csv_files(), st.sampled_from(["forces", "reactions"]), st.booleans(), st.booleans())
+    def case(sample: tuple[bytes, bool], command: str, existed: bool, force: bool) -> None:
+        text, bad = sample
+        csv.write_bytes(text)
+        out = tmp_path / f"out{next(counter)}" / "result"
+        if existed:
+            _existing_result(out)
+        argv = [command, "--trajectory", csv, "--out", out] + (["--force"] if force else [])
+        _check_outcome(run(argv, capsys), out, existed, force, bad)
+
+    case()
+
+
+GOOD_ARGS: dict[str, list[tuple[str, Any]]] = {
+    "forces": [("--samples", st.integers(2, 40))],
+    "reactions": [
+        ("--samples", st.integers(2, 40)),
+        ("--compatibility", st.sampled_from(["paper", "energy"])),
+    ],
+    "dme": [
+        ("--nz", st.integers(1, 3)),
+        ("--ntheta", st.integers(1, 3)),
+        ("--nphi", st.integers(1, 3)),
+    ],
+    "retime": [("--gridpoints", st.integers(20, 40))],
+    "solve": [("--quiet", None)],
+}
+#: Values no integer count accepts; values no number accepts.
+BAD_COUNTS = st.sampled_from(["0", "-1", "nan", "inf", "1e999", "", "ten", "-0", "1.5"])
+BAD_NUMBERS = st.sampled_from(["nan", "inf", "-inf", "1e999", "", "ten"])
+BAD_ARGS: dict[str, list[tuple[str, Any]]] = {
+    "forces": [("--samples", BAD_COUNTS)],
+    "reactions": [("--samples", BAD_COUNTS), ("--compatibility", BAD_COUNTS)],
+    "dme": [("--nz", BAD_COUNTS), ("--heights", BAD_NUMBERS), ("--workers", BAD_COUNTS)],
+    "retime": [("--gridpoints", BAD_COUNTS), ("--samples", BAD_COUNTS)],
+    "solve": [("--no-such-option", BAD_COUNTS)],
+}
+
+
+@st.composite
+def argument_lists(draw: st.DrawFn, problem: Path, path_problem: Path) -> tuple[list[Any], bool]:
+    """(argv without --out, known_bad)."""
+    command = draw(st.sampled_from(sorted(GOOD_ARGS)))
+    argv: list[Any] = [command]
+    if command == "solve":
+        argv.append(problem)
+    if command == "retime":
+        argv.append(path_problem)
+    for flag, values in GOOD_ARGS[command]:
+        if draw(st.booleans()):
+            argv += [flag] if values is None else [flag, draw(values)]
+    bad = draw(st.integers(0, 2)) == 0
+    if bad:
+        flag, values = draw(st.sampled_from(BAD_ARGS[command]))
+        argv += [flag, draw(values)]
+    return argv, bad
+
+
+@pytest.mark.parametrize("speed", SPEEDS)
+def test_fuzz_argument_lists_through_the_cli(tmp_path, capsys, cached_robots, speed):
+    problem = tmp_path / "p.toml"
+    problem.write_text(toml_text(OK_PROBLEM))
+    path_problem = tmp_path / "path.toml"
+    path_problem.write_text(toml_text(PATH_PROBLEM))
+    counter = iter(range(10**9))
+
+    @_settings(FAST_EXAMPLES["argv"] * speed)
+    @given(argument_lists(problem, path_problem), st.booleans(), st.booleans())
+    def case(sample: tuple[list[Any], bool], existed: bool, force: bool) -> None:
+        argv, bad = sample
+        out = tmp_path / f"out{next(counter)}" / "result"
+        if existed:
+            _existing_result(out)
+        argv = argv + ["--out", out] + (["--force"] if force else [])
+        _check_outcome(run(argv, capsys), out, existed, force, bad)
+
+    case()

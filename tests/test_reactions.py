@@ -373,7 +373,9 @@ def test_static_mirror_symmetry():
 
 def test_cli_reactions_writes_csv_plots_and_warns_of_the_singularity(tmp_path, capsys):
     out = tmp_path / "rx"
-    assert main(["reactions", "--compatibility", "paper", "--samples", "41", "--out", str(out)]) == 0
+    assert (
+        main(["reactions", "--compatibility", "paper", "--samples", "41", "--out", str(out)]) == 0
+    )
     err = capsys.readouterr().err
     assert "singular at t = 0.44" in err, err
     cols = read_csv(out / "reactions.csv")

@@ -17,6 +17,9 @@ from pmplan.model.presets import PRESETS, robot_file
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory
 
+#: The subparsers object each subcommand module's register() adds its parser to.
+SubParsers = argparse._SubParsersAction
+
 #: The robot preset used when --robot is not given.
 DEFAULT_ROBOT = "paper"
 #: The fewest samples of a trajectory a command accepts (--samples).

@@ -20,12 +20,14 @@ Writes to --out (default results/dme):
 
 from __future__ import annotations
 
+import argparse
 import math
+from typing import Any
 
 import numpy as np
 
 from pmplan.analysis.dme import dme_map, save_dme_map, write_global_csv, write_map_csv
-from pmplan.cli.common import add_robot_argument, finite_float, int_at_least, robot_path
+from pmplan.cli.common import SubParsers, add_robot_argument, finite_float, int_at_least, robot_path
 from pmplan.errors import ConfigError
 from pmplan.io.output import atomic_output_dir, check_output_dir
 from pmplan.io.provenance import write_summary
@@ -34,7 +36,7 @@ from pmplan.model.robot import Robot
 _SOURCE = "<command line>"
 
 
-def register(sub) -> None:
+def register(sub: SubParsers) -> None:
     p = sub.add_parser(
         "dme", help="dynamic manipulability indices w_T, w_R over the workspace (Fig. 6)"
     )
@@ -68,7 +70,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _axis(name: str, n: int, rng, default: tuple[float, float]) -> np.ndarray:
+def _axis(name: str, n: int, rng: list[float] | None, default: tuple[float, float]) -> np.ndarray:
     if n < 1:
         raise ConfigError(_SOURCE, f"--n{name}", n, "need at least 1 grid point")
     lo, hi = default if rng is None else rng
@@ -77,7 +79,7 @@ def _axis(name: str, n: int, rng, default: tuple[float, float]) -> np.ndarray:
     return np.linspace(lo, hi, n)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from pmplan.plotting import plot_dme_global, plot_dme_maps, save_figure
 
     check_output_dir(args.out, args.force)
@@ -90,7 +92,7 @@ def run(args) -> int:
         raise ConfigError(_SOURCE, "--workers", args.workers, "need at least 1")
     m = dme_map(robot, z, theta, phi, workers=args.workers)
     counts = m.counts()
-    summary = {
+    summary: dict[str, Any] = {
         "robot": robot.params.source,
         "grid": {
             "nz": z.size,
@@ -108,7 +110,7 @@ def run(args) -> int:
         summary["w_T_range"] = [float(m.w_T.min()), float(m.w_T.max())]
         summary["w_R_range"] = [float(m.w_R.min()), float(m.w_R.max())]
     for name, w in (("w_GT", m.w_GT), ("w_GR", m.w_GR), ("w_GR_proj", m.w_GR_proj)):
-        if w.count():
+        if w is not None and w.count():
             k = int(np.ma.argmax(w))
             summary[f"{name}_max"] = {"z_m": float(z[k]), "value": float(w[k])}
     with atomic_output_dir(args.out, args.force) as tmp:

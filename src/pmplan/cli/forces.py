@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
 from pmplan.cli.common import (
+    SubParsers,
     add_robot_argument,
     add_samples_argument,
     robot_path,
@@ -15,13 +18,10 @@ from pmplan.io.csvfile import write_csv
 from pmplan.io.output import atomic_output_dir, check_output_dir
 from pmplan.io.provenance import write_summary
 from pmplan.model.robot import Robot
-from pmplan.motion.trajectory import (
-    STATE_COLUMNS,
-    motion_columns,
-)
+from pmplan.motion.trajectory import STATE_COLUMNS, Trajectory, motion_columns
 
 
-def register(sub) -> None:
+def register(sub: SubParsers) -> None:
     p = sub.add_parser("forces", help="actuator forces along the paper's trajectory (49) or a CSV")
     add_robot_argument(p)
     p.add_argument("--trajectory", default=None, help="trajectory CSV (t, z, theta, phi, ...)")
@@ -31,7 +31,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def forces_table(robot: Robot, traj) -> dict[str, np.ndarray]:
+def forces_table(robot: Robot, traj: Trajectory) -> dict[str, np.ndarray]:
     """Columns t, state, x, y, q1..3 [m], q1_d..3_d [m/s], f1..3 [N] of a trajectory."""
     f = robot.actuation_forces(traj.eta, traj.eta_d, traj.eta_dd)
     out = robot.fn.ik(traj.eta.T)
@@ -42,7 +42,7 @@ def forces_table(robot: Robot, traj) -> dict[str, np.ndarray]:
     return {**{k: state[k] for k in STATE_COLUMNS}, **motion_columns(P, q, q_d, f)}
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from pmplan.plotting import plot_forces, save_figure
 
     check_output_dir(args.out, args.force)

@@ -14,6 +14,7 @@ Writes to --out (default results/reactions):
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import warnings
 
@@ -23,9 +24,11 @@ from pmplan.analysis.reactions import (
     COMPATIBILITY,
     DEFAULT_COMPATIBILITY,
     JOINT_NAMES,
+    Reactions,
     solve_reactions,
 )
 from pmplan.cli.common import (
+    SubParsers,
     add_robot_argument,
     add_samples_argument,
     robot_path,
@@ -36,12 +39,12 @@ from pmplan.io.csvfile import write_csv
 from pmplan.io.output import atomic_output_dir, check_output_dir
 from pmplan.io.provenance import write_summary
 from pmplan.model.robot import Robot
-from pmplan.motion.trajectory import STATE_COLUMNS
+from pmplan.motion.trajectory import STATE_COLUMNS, Trajectory
 
 _AXES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 
 
-def register(sub) -> None:
+def register(sub: SubParsers) -> None:
     p = sub.add_parser(
         "reactions",
         help="joint reactions and compatible deformation along (49) or a CSV (Figs. 4, 5)",
@@ -68,7 +71,7 @@ def singular_times(t: np.ndarray, det: np.ndarray) -> list[float]:
     return [float(t[j] - det[j] * (t[j + 1] - t[j]) / (det[j + 1] - det[j])) for j in k]
 
 
-def reactions_table(traj, result) -> dict[str, np.ndarray]:
+def reactions_table(traj: Trajectory, result: Reactions) -> dict[str, np.ndarray]:
     """CSV columns of one solve_reactions result along a trajectory (module doc)."""
     cols = {k: traj.columns()[k] for k in STATE_COLUMNS}
     for i in range(3):
@@ -84,7 +87,7 @@ def reactions_table(traj, result) -> dict[str, np.ndarray]:
     return cols
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from pmplan.plotting import plot_deformation, plot_reactions, save_figure
 
     check_output_dir(args.out, args.force)

@@ -2,21 +2,27 @@
 
 from __future__ import annotations
 
+import argparse
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from pmplan.errors import ConfigError
+from pmplan.cli.common import SubParsers, int_at_least
 from pmplan.io.csvfile import write_csv
 from pmplan.io.output import atomic_output_dir, check_output_dir
 from pmplan.io.provenance import write_summary
+from pmplan.planning.problem import Problem
 from pmplan.planning.problem_file import load_problem
 from pmplan.planning.solver_options import effective_ipopt_options
+
+if TYPE_CHECKING:
+    from pmplan.planning.planner import Result
 
 #: Iterations between two progress lines by default.
 PROGRESS_EVERY = 10
 
 
-def register(sub) -> None:
+def register(sub: SubParsers) -> None:
     p = sub.add_parser("solve", help="solve a trajectory-optimization problem file")
     p.add_argument("problem", help="problem file (TOML), see problems/README.md")
     p.add_argument("--out", default=None, help="output directory (default results/<problem name>)")
@@ -28,14 +34,16 @@ def register(sub) -> None:
     talk.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument(
         "--every",
-        type=int,
+        type=int_at_least(1),
         default=PROGRESS_EVERY,
         help=f"iterations between progress lines (default {PROGRESS_EVERY})",
     )
     p.set_defaults(func=run)
 
 
-def write_result(result, problem, out: Path, force: bool, verbose: bool = False) -> None:
+def write_result(
+    result: Result, problem: Problem, out: Path, force: bool, verbose: bool = False
+) -> None:
     """trajectory.csv, summary.json, solution.png, solution.npz (the collocation
     polynomials) and robot.toml into ``out`` (atomically); summary.json records the
     provenance (versions, effective IPOPT options, input files' sha256)."""
@@ -61,7 +69,7 @@ def write_result(result, problem, out: Path, force: bool, verbose: bool = False)
         save_figure(fig, tmp / "solution.png")
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     """Solve, write, report; with --quiet, warnings are silenced too (nothing but errors)."""
     with warnings.catch_warnings():
         if args.quiet:
@@ -69,12 +77,10 @@ def run(args) -> int:
         return _run(args)
 
 
-def _run(args) -> int:
+def _run(args: argparse.Namespace) -> int:
     from pmplan.planning.planner import solve
     from pmplan.planning.progress import ProgressPrinter
 
-    if args.every < 1:
-        raise ConfigError("--every", "every", args.every, "must be a positive number of iterations")
     problem = load_problem(args.problem)
     out = check_output_dir(args.out if args.out else Path("results") / problem.name, args.force)
     progress = None if (args.quiet or args.verbose) else ProgressPrinter(every=args.every)

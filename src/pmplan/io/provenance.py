@@ -84,7 +84,7 @@ def software_versions() -> dict[str, str | None]:
         "pmplan_git_commit": _git_commit(),
         "python": platform.python_version(),
         "numpy": np.__version__,
-        "casadi": str(ca.__version__),
+        "casadi": str(getattr(ca, "__version__", None)),
         "ipopt": _shared_library_version(ca_dir, "ipopt"),
         "fatrop": _shared_library_version(ca_dir, "fatrop"),
     }

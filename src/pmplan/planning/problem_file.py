@@ -83,7 +83,9 @@ class _Reader:
             self.fail(key, value, f"must be between {lo} and {hi}")
         return int(value)
 
-    def vec3(self, key: str, value: Any, positive: bool = False, scalar_ok: bool = False):
+    def vec3(
+        self, key: str, value: Any, positive: bool = False, scalar_ok: bool = False
+    ) -> np.ndarray:
         if scalar_ok and not isinstance(value, list):
             x = self.number(key, value, positive=positive)
             return np.full(3, x)
@@ -207,7 +209,7 @@ def _limits(rd: _Reader, t: dict, robot: Robot) -> Limits:
     if q_lo is not None and q_hi is not None and not np.all(q_lo < q_hi):
         rd.fail("limits.q_upper", q_hi.tolist(), f"must exceed q_lower = {q_lo.tolist()}")
 
-    def opt3(key):
+    def opt3(key: str) -> np.ndarray | None:
         return rd.vec3(f"limits.{key}", t[key], positive=True, scalar_ok=True) if key in t else None
 
     return Limits(
@@ -226,7 +228,9 @@ def _limits(rd: _Reader, t: dict, robot: Robot) -> Limits:
     )
 
 
-def _objective(rd: _Reader, t: dict, horizon: Horizon):
+def _objective(
+    rd: _Reader, t: dict[str, Any], horizon: Horizon
+) -> tuple[dict[str, float], np.ndarray]:
     weights = (
         rd.vec3("objective.force_weights", t["force_weights"], positive=True)
         if "force_weights" in t

@@ -15,7 +15,7 @@ the transcription cannot enforce (eta_ddd_max along a path) are refused.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
@@ -44,7 +44,7 @@ class _Check:
     def __init__(self, source: str):
         self.source = source
 
-    def fail(self, key: str, value: Any, reason: str) -> None:
+    def fail(self, key: str, value: Any, reason: str) -> NoReturn:
         raise ConfigError(self.source, key, _shown(value), reason)
 
     def number(
@@ -229,7 +229,7 @@ def _check_poses_along(c: _Check, p: Problem, key: str, s: np.ndarray, eta: np.n
     q = np.asarray(ik[0]).T
     margin = np.asarray(ik[4]).T.min(axis=1)
     det_n = np.asarray(ik[5]).ravel() / robot.params.geometry.l3**2
-    sign = np.sign(det_n[0]) or 1.0
+    sign = float(np.sign(det_n[0])) or 1.0
     checks = [
         ("limits.reach_margin", lim.reach_margin, margin, "reach margin"),
         ("limits.singular_margin", lim.singular_margin, sign * det_n, "|det J_q| (normalized)"),
@@ -244,14 +244,14 @@ def _check_poses_along(c: _Check, p: Problem, key: str, s: np.ndarray, eta: np.n
                 f"{key} at eta = {eta[k].tolist()} has {what} {values[k]:.4g}, "
                 "below the margin: no trajectory exists",
             )
-    for name, bound, sgn in (("q_lower", lim.q_lower, -1.0), ("q_upper", lim.q_upper, 1.0)):
-        if bound is not None:
-            bad = np.flatnonzero(np.any(sgn * (q - np.asarray(bound)) > 1e-12, axis=1))
+    for name, stroke, sgn in (("q_lower", lim.q_lower, -1.0), ("q_upper", lim.q_upper, 1.0)):
+        if stroke is not None:
+            bad = np.flatnonzero(np.any(sgn * (q - np.asarray(stroke)) > 1e-12, axis=1))
             if bad.size:
                 k = int(bad[0])
                 c.fail(
                     f"limits.{name}",
-                    bound,
+                    stroke,
                     f"{key} at eta = {eta[k].tolist()} needs "
                     f"q = {q[k].tolist()} m, beyond the stroke",
                 )

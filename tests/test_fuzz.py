@@ -320,9 +320,9 @@ GOOD_ARGS: dict[str, list[tuple[str, Any]]] = {
         ("--compatibility", st.sampled_from(["paper", "energy"])),
     ],
     "dme": [
-        ("--nz", st.integers(1, 3)),
-        ("--ntheta", st.integers(1, 3)),
-        ("--nphi", st.integers(1, 3)),
+        ("--nz", st.integers(2, 3)),
+        ("--ntheta", st.integers(2, 3)),
+        ("--nphi", st.integers(2, 3)),
     ],
     "retime": [("--gridpoints", st.integers(20, 40))],
     "solve": [("--quiet", None)],

@@ -275,6 +275,12 @@ def test_dme_heights_nan(tmp_path, capsys):
     assert "--heights" in r.err
 
 
+def test_dme_single_point_axis_found_by_the_fuzz_test(tmp_path, capsys):
+    """--nphi 1 was an internal error in the contour plot (found by test_fuzz.py)."""
+    r = run(["dme", "--nphi", "1", "--out", tmp_path / "o"], capsys).check(bad_input=True)
+    assert "--nphi" in r.err and not (tmp_path / "o").exists()
+
+
 def test_two_intervals_refused(tmp_path):
     assert MIN_INTERVALS == 3
     p = write(tmp_path, "p.toml", PROBLEM.replace("intervals = 4", "intervals = 2"))
@@ -466,3 +472,35 @@ def test_summary_records_provenance(tmp_path, capsys):
     assert prov["versions"]["pmplan"], prov
     sha = hashlib.sha256(robot.read_bytes()).hexdigest()
     assert prov["input_files"]["robot"]["sha256"] == sha, prov
+
+
+@pytest.mark.slow
+def test_sigint_during_a_real_solve(tmp_path):
+    """A real pmplan process, interrupted once IPOPT iterates: status 130, one line, no
+    CasADi warning, nothing written."""
+    import subprocess
+    import sys
+    import time
+
+    problem = write(tmp_path, "long.toml", PROBLEM.replace("intervals = 4", "intervals = 300")
+                    .replace("max_iter = 3", "max_iter = 3000\ntol = 1e-14"))  # fmt: skip
+    out = tmp_path / "out"
+    code = "import sys; from pmplan.cli import main; sys.exit(main(sys.argv[1:]))"
+    env = dict(os.environ, PYTHONUNBUFFERED="1", MPLBACKEND="Agg")
+    proc = subprocess.Popen(
+        [sys.executable, "-W", "ignore", "-c", code, "solve", problem, "--out", out],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if line.startswith("iter"):
+            break
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    lines = [ln for ln in err.splitlines() if not ln.startswith("pmplan: warning:")]
+    assert proc.returncode == 130 and lines == ["pmplan solve: interrupted"], err
+    assert not out.exists() and not leftovers(tmp_path)

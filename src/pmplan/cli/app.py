@@ -4,7 +4,9 @@ Every error a user can cause is printed as one line on stderr, ``pmplan COMMAND:
 ...`` with exit status 2 (bad input: a file, a value, an argument, an output place) or
 ``pmplan COMMAND: failed: ...`` with exit status 1 (a failed solve or check); an interrupt
 (Ctrl-C, SIGINT) exits with 130. No traceback, ever: an unexpected exception is one line
-"internal error" with status 1 (set PMPLAN_DEBUG=1 for its traceback). No half-written
+"internal error" with status 1 (set PMPLAN_DEBUG=1 for its traceback). CasADi's own
+warning lines (e.g. "nlp_f failed: NaN detected", an interrupted solve) are not shown:
+what they report ends in pmplan's one-line error (PMPLAN_DEBUG=1 shows them). No half-written
 output (``pmplan.io.output.atomic_output_dir``). This covers every subcommand in COMMANDS.
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import io
 import os
 import signal
 import sys
@@ -107,6 +110,44 @@ def _sigint_handler(handler: _Interrupt) -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
+class _CasadiWarningFilter(io.TextIOBase):
+    """A text stream passing everything to ``target`` except CasADi's warning lines
+    ("CasADi - <date> WARNING(...)"), which CasADi writes through sys.stderr."""
+
+    def __init__(self, target: TextIO):
+        self.target = target
+        self.pending = ""
+
+    def write(self, text: str) -> int:
+        self.pending += text
+        *lines, self.pending = self.pending.split("\n")
+        for line in lines:
+            if not (line.startswith("CasADi - ") and "WARNING(" in line):
+                self.target.write(line + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        if self.pending:
+            self.target.write(self.pending)
+            self.pending = ""
+        self.target.flush()
+
+
+@contextmanager
+def _quiet_casadi() -> Iterator[None]:
+    if os.environ.get("PMPLAN_DEBUG"):
+        yield
+        return
+    target = sys.stderr
+    stream = _CasadiWarningFilter(target)
+    sys.stderr = stream
+    try:
+        yield
+    finally:
+        stream.flush()
+        sys.stderr = target
+
+
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
@@ -115,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     interrupt = _Interrupt()
     command = "pmplan"
-    with _sigint_handler(interrupt):
+    with _sigint_handler(interrupt), _quiet_casadi():
         try:
             parser = build_parser()
             args = parser.parse_args(argv)

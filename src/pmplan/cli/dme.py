@@ -41,7 +41,7 @@ def register(sub: SubParsers) -> None:
         "dme", help="dynamic manipulability indices w_T, w_R over the workspace (Fig. 6)"
     )
     add_robot_argument(p)
-    grid = int_at_least(1, 10_000)
+    grid = int_at_least(2, 10_000)  # the maps are contours: two points per axis at least
     p.add_argument("--nz", type=grid, default=61, help="grid points in z (default 61)")
     p.add_argument("--ntheta", type=grid, default=41, help="grid points in theta (default 41)")
     p.add_argument("--nphi", type=grid, default=41, help="grid points in phi (default 41)")
@@ -71,8 +71,8 @@ def register(sub: SubParsers) -> None:
 
 
 def _axis(name: str, n: int, rng: list[float] | None, default: tuple[float, float]) -> np.ndarray:
-    if n < 1:
-        raise ConfigError(_SOURCE, f"--n{name}", n, "need at least 1 grid point")
+    if n < 2:
+        raise ConfigError(_SOURCE, f"--n{name}", n, "need at least 2 grid points")
     lo, hi = default if rng is None else rng
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi < lo:
         raise ConfigError(_SOURCE, f"--{name}-range", [lo, hi], "expected finite LO <= HI")

@@ -190,6 +190,7 @@ def _settings(n: int) -> settings:
         max_examples=n,
         deadline=None,
         derandomize=True,
+        database=None,
         suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
     )
 

@@ -448,12 +448,15 @@ def test_one_compatibility_default():
 
 
 def test_compile_cache_private_to_the_user(tmp_path, monkeypatch):
-    shared = tmp_path / "shared"
-    shared.mkdir()
-    shared.chmod(0o777)
-    monkeypatch.setenv("PMPLAN_CACHE", str(shared))
-    with pytest.warns(UserWarning, match="writable by others"):
-        assert compiled.private_cache_dir() is None
+    opened = tmp_path / "opened"
+    opened.mkdir()
+    opened.chmod(0o777)
+    monkeypatch.setenv("PMPLAN_CACHE", str(opened))
+    assert compiled.private_cache_dir() == opened
+    assert stat.S_IMODE(opened.stat().st_mode) == 0o700, "a cache of ours open to others"
+    planted = write(opened, "pmplan_0123.so", b"not a library")
+    planted.chmod(0o666)
+    assert not compiled._loadable(planted), "a library others may write is loaded"
     mine = tmp_path / "mine"
     monkeypatch.setenv("PMPLAN_CACHE", str(mine))
     assert compiled.private_cache_dir() == mine

@@ -11,7 +11,8 @@ Functions are returned as they are, with a warning: results are the same, only s
 
 The cache holds code that is loaded into the process, so it must be private: the
 directory is created 0700, and is used only if it is owned by the current user and
-writable by nobody else (``private_cache_dir``); a library is loaded only if it is a
+writable by nobody else (``private_cache_dir``: a directory of ours that others may
+write is closed to 0700 first); a library is loaded only if it is a
 regular file owned by the user and not group- or world-writable. When no such
 directory can be had (an unwritable home, a cache owned by someone else), compiled
 code is not cached and not loaded: the Functions run in CasADi's virtual machine, with
@@ -63,9 +64,11 @@ def private_cache_dir() -> Path | None:
     else:
         if not stat.S_ISDIR(st.st_mode):
             reason = "not a directory (a symbolic link or a file)"
-        elif not _private(st):
-            reason = "owned by another user or writable by others"
+        elif st.st_uid != os.getuid():
+            reason = "owned by another user"
         else:
+            if not _private(st):  # ours, but open to others (an old umask): close it
+                os.chmod(d, 0o700)
             return d
     warnings.warn(
         f"compile cache {d}: {reason}: using CasADi's virtual machine (slower)", stacklevel=3

@@ -1,4 +1,5 @@
-"""Running the pmplan command line in-process and checking the error promise.
+"""Issue 12's test helpers: fixtures, and running the pmplan command line in-process
+while checking the error promise.
 
 ``run(argv, capsys)`` returns a ``Run`` (status, stdout, stderr lines); ``Run.check``
 asserts what every run must satisfy: no traceback, no internal error, no line on
@@ -16,6 +17,9 @@ from pathlib import Path
 import pytest
 
 from pmplan.cli import main
+from pmplan.errors import ConfigError
+from pmplan.model.presets import preset_path
+from pmplan.planning.problem_file import load_problem
 
 #: Statuses of the documented kinds: success, failed solve, bad input, interrupt.
 STATUSES = (0, 1, 2, 130)
@@ -73,3 +77,58 @@ def check_result_dir(out: Path) -> dict:
 def leftovers(parent: Path) -> list[str]:
     """Temporary or old directories a run left behind in ``parent``."""
     return sorted(p.name for p in parent.glob(".*") if ".tmp-" in p.name or ".old-" in p.name)
+
+
+# ---- fixtures -------------------------------------------------------------------------
+
+ROBOT = preset_path("paper")
+PAPER_ROBOT_TEXT = ROBOT.read_text()
+
+PROBLEM = """robot = "paper"
+[horizon]
+duration = 0.5
+[start]
+eta = [0.020, -0.17, -0.17]
+[end]
+eta = [0.080, 0.17, 0.17]
+[objective]
+force_l2 = 1.0
+[transcription]
+intervals = 4
+[ipopt]
+max_iter = 3
+"""
+
+PATH_PROBLEM = """robot = "paper"
+[path]
+waypoints = [[0.020, -0.17, -0.17], [0.080, 0.17, 0.17]]
+gridpoints = 50
+[horizon]
+duration = "free"
+upper = 2.0
+guess = 0.3
+[objective]
+time = 1.0
+[limits]
+f_max = 300.0
+"""
+
+CSV = "t,z,theta,phi\n0.0,0.05,0.0,0.0\n0.5,0.06,0.01,0.01\n1.0,0.05,0.0,0.0\n"
+
+
+def write(tmp_path: Path, name: str, text: str | bytes) -> Path:
+    p = tmp_path / name
+    p.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return p
+
+
+def config_error(path: Path, key: str | None = None) -> ConfigError:
+    """The ConfigError of loading a problem file; asserts it names the file (and key)."""
+    with pytest.raises(ConfigError) as info:
+        load_problem(path)
+    msg = str(info.value)
+    assert str(path) in msg, msg
+    if key is not None:
+        assert f"'{key}'" in msg, f"expected key {key!r} in: {msg}"
+    assert "\n" not in msg, msg
+    return info.value

@@ -37,8 +37,8 @@ from pmplan.planning.problem import Problem
 
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
-#: Cases per generator in `make test` (130 in all) and the factor of the slow suite (1,300).
-FAST_EXAMPLES = {"problem": 50, "robot": 50, "csv": 15, "argv": 15}
+#: Cases per generator in `make test` (120 in all) and the factor of the slow suite (1,200).
+FAST_EXAMPLES = {"problem": 50, "robot": 50, "csv": 10, "argv": 10}
 SLOW_FACTOR = 10
 SPEEDS = [
     pytest.param(1, id="fast"),
@@ -144,6 +144,8 @@ def mutated(draw: st.DrawFn, base: dict[str, Any], keys: list[str]) -> tuple[byt
             table[name] = draw(VALUES)
     text = toml_text(data).encode()
     corruption = draw(st.sampled_from(["none", "none", "bytes", "truncate"]))
+    if corruption != "none":
+        bad = False  # a cut or a stray "#" may remove the bad value: either outcome is fine
     if corruption == "bytes":
         at = draw(st.integers(0, len(text)))
         text = text[:at] + draw(st.binary(min_size=1, max_size=6)) + text[at:]

@@ -14,10 +14,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from pmplan.analysis.reactions import COMPATIBILITY
-from pmplan.cli.common import add_robot_argument, robot_path
+from pmplan.analysis.reactions import COMPATIBILITY, DEFAULT_COMPATIBILITY
+from pmplan.cli.common import add_robot_argument, int_at_least, robot_path
 from pmplan.errors import PmplanError
-from pmplan.io.output import atomic_output_dir
+from pmplan.io.output import atomic_output_dir, check_output_dir
+from pmplan.io.provenance import write_summary
 from pmplan.model.robot import Robot
 
 
@@ -32,10 +33,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--compatibility",
         choices=COMPATIBILITY,
-        default="paper",
-        help="compatibility conditions of the joint reactions (default paper)",
+        default=DEFAULT_COMPATIBILITY,
+        help=f"compatibility conditions of the joint reactions (default {DEFAULT_COMPATIBILITY}, "
+        "as pmplan reactions and problem files)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the reference states")
+    p.add_argument(
+        "--seed", type=int_at_least(0, 2**32 - 1), default=0, help="seed of the reference states"
+    )
     p.add_argument("--no-build", action="store_true", help="write the sources only")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.set_defaults(func=run)
@@ -44,8 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pmplan.control.codegen import CHECK_TOL_REL, build, generate, run_check
 
+    out = check_output_dir(Path(args.out), args.force)
     robot = Robot.from_file(robot_path(args.robot))
-    out = Path(args.out)
     with atomic_output_dir(out, args.force) as tmp:
         lib = generate(robot, tmp, args.compatibility, seed=args.seed)
         errors: dict[str, float] = {}
@@ -58,6 +62,15 @@ def run(args: argparse.Namespace) -> int:
             except (subprocess.CalledProcessError, RuntimeError) as exc:
                 detail = getattr(exc, "stderr", None) or str(exc)
                 raise BuildError(f"{out}: build or check failed: {detail.strip()}") from None
+        summary = {
+            "robot": robot.params.source,
+            "compatibility": args.compatibility,
+            "seed": args.seed,
+            "built": not args.no_build,
+            "n_instructions": lib.n_instructions,
+            "check_max_rel_difference": errors,
+        }
+        write_summary(tmp / "summary.json", summary, inputs={"robot": robot.params.source})
     sizes = ", ".join(f"{k.removeprefix('pmplan_cg_')} {v}" for k, v in lib.n_instructions.items())
     print(f"{robot.params.name}: generated C of {sizes} (CasADi instructions)")
     if errors:

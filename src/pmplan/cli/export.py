@@ -11,14 +11,22 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pmplan.cli.common import finite_float
 from pmplan.control.setpoints import setpoints, write_setpoints
 from pmplan.control.solution import load_result
+from pmplan.io.output import OutputExistsError
+from pmplan.io.provenance import provenance
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("export", help="fixed-rate setpoints (q, q_d, q_dd, f, eta) of a result")
     p.add_argument("result", help="result directory of pmplan solve")
-    p.add_argument("--rate", type=float, default=1000.0, help="setpoint rate [Hz] (default 1000)")
+    p.add_argument(
+        "--rate",
+        type=finite_float(hi=1e7, positive=True),
+        default=1000.0,
+        help="setpoint rate [Hz] (default 1000)",
+    )
     p.add_argument("--out", required=True, help="output file (.csv or .json)")
     p.add_argument("--format", choices=("csv", "json"), default=None, help="override the suffix")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
@@ -28,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not args.force:
-        raise FileExistsError(f"{out}: exists; pass --force to overwrite it")
+        raise OutputExistsError(f"--out {out}: exists; pass --force to overwrite it")
     result = load_result(args.result)
     table = setpoints(result, args.rate)
     meta = {
@@ -37,6 +45,12 @@ def run(args: argparse.Namespace) -> int:
         "rate_Hz": args.rate,
         "duration_s": result.duration,
         "robot_file": str(result.directory / "robot.toml"),
+        "provenance": provenance(
+            inputs={
+                "solution": result.directory / "solution.npz",
+                "robot": result.directory / "robot.toml",
+            }
+        ),
     }
     write_setpoints(out, table, args.format, meta)
     n = len(table["t"])

@@ -26,6 +26,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from pmplan.cli.common import finite_float
 from pmplan.errors import ConfigError
 from pmplan.io.toml import read_toml
 
@@ -54,17 +55,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("result", help="result directory of pmplan solve")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--config", default=None, help="TOML file: [controller], [mismatch]")
-    p.add_argument("--bandwidth", type=float, default=None, help="PD bandwidth [Hz] (20)")
-    p.add_argument("--damping", type=float, default=None, help="PD damping ratio [-] (1)")
+    p.add_argument("--bandwidth", type=finite_float(), default=None, help="PD bandwidth [Hz] (20)")
+    p.add_argument("--damping", type=finite_float(), default=None, help="PD damping ratio [-] (1)")
     p.add_argument("--no-feedforward", action="store_true", help="PD alone")
     p.add_argument("--no-compare", action="store_true", help="skip the run without feedforward")
-    p.add_argument("--step", type=float, default=None, help="engine time step [s] (5e-4)")
-    p.add_argument("--q-tol", type=float, default=None, help="stated q error [m] (1e-5)")
-    p.add_argument("--eta-tol", type=float, default=None, help="stated eta error [m, rad] (1e-4)")
-    p.add_argument("--payload", type=float, default=None, help="payload mismatch [%%] (0)")
-    p.add_argument("--viscous", type=float, default=None, help="rail viscous friction [N s/m]")
-    p.add_argument("--coulomb", type=float, default=None, help="rail Coulomb friction [N]")
-    p.add_argument("--f-limit", type=float, default=None, help="actuator force limit [N]")
+    p.add_argument("--step", type=finite_float(), default=None, help="engine time step [s] (5e-4)")
+    p.add_argument("--q-tol", type=finite_float(), default=None, help="stated q error [m] (1e-5)")
+    p.add_argument(
+        "--eta-tol", type=finite_float(), default=None, help="stated eta error [m, rad] (1e-4)"
+    )
+    p.add_argument("--payload", type=finite_float(), default=None, help="payload mismatch [%%] (0)")
+    p.add_argument(
+        "--viscous", type=finite_float(), default=None, help="rail viscous friction [N s/m]"
+    )
+    p.add_argument("--coulomb", type=finite_float(), default=None, help="rail Coulomb friction [N]")
+    p.add_argument("--f-limit", type=finite_float(), default=None, help="actuator force limit [N]")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.set_defaults(func=run)
 
@@ -133,13 +138,12 @@ def run(args: argparse.Namespace) -> int:
     from pmplan.control.solution import load_result
     from pmplan.control.tracking import compare, error_ratio, track
     from pmplan.io.csvfile import write_csv
-    from pmplan.io.output import atomic_output_dir, write_json
+    from pmplan.io.output import atomic_output_dir, check_output_dir
+    from pmplan.io.provenance import write_summary
     from pmplan.plotting import plot_tracking, save_figure
 
     opts = options_from_args(args)
-    out = Path(args.out)
-    if out.exists() and not args.force:
-        raise FileExistsError(f"{out}: exists; pass --force to overwrite it")
+    out = check_output_dir(Path(args.out), args.force)
     result = load_result(args.result)
     if args.no_compare or not opts.feedforward:
         label = "ff_pd" if opts.feedforward else "pd"
@@ -159,7 +163,16 @@ def run(args: argparse.Namespace) -> int:
     with atomic_output_dir(out, args.force) as tmp:
         for key, r in runs.items():
             write_csv(tmp / f"tracking_{key}.csv", r.columns())
-        write_json(tmp / "summary.json", summary)
+        write_summary(
+            tmp / "summary.json",
+            summary,
+            inputs={
+                "solution": result.directory / "solution.npz",
+                "robot": result.directory / "robot.toml",
+                "config": args.config,
+            },
+            extra_versions=("exudyn",),
+        )
         title = f"{result.name}: mismatch {opts.mismatch.describe()}"
         save_figure(plot_tracking(runs, title=title), tmp / "tracking.png")
     print(f"{result.name}: tracking in the engine, mismatch {opts.mismatch.describe()}")

@@ -11,7 +11,6 @@ plus q1_dd..q3_dd [m/s^2]; f is the feedforward (the model's inverse dynamics) [
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 from pmplan.control.solution import LoadedResult
 from pmplan.errors import ConfigError
 from pmplan.io.csvfile import write_csv
+from pmplan.io.output import json_text
 from pmplan.motion.trajectory import STATE_COLUMNS
 
 __all__ = ["SETPOINT_COLUMNS", "UNITS", "setpoints", "write_setpoints"]
@@ -89,7 +89,7 @@ def write_setpoints(
             doc = dict(meta or {})
             doc["units"] = {k: UNITS.get(k, "") for k in table}
             doc["columns"] = {k: np.asarray(v, float).tolist() for k, v in table.items()}
-            tmp.write_text(json.dumps(doc, indent=1) + "\n")
+            tmp.write_text(json_text(doc, indent=1) + "\n")
         tmp.replace(path)
     except BaseException:
         tmp.unlink(missing_ok=True)

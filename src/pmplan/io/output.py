@@ -31,6 +31,7 @@ __all__ = [
     "atomic_output_dir",
     "atomic_output_file",
     "check_output_dir",
+    "json_text",
     "write_json",
 ]
 
@@ -201,10 +202,16 @@ def _plain(value: Any, key: str) -> Any:
     raise TypeError(f"summary key '{key}': not JSON serializable: {type(value).__name__}")
 
 
+def json_text(data: dict[str, Any], indent: int = 2) -> str:
+    """Strict JSON text of a dict (numpy converted); NonFiniteError naming the key of a
+    nan or infinite value."""
+    return json.dumps(_plain(data, ""), indent=indent, allow_nan=False)
+
+
 def write_json(path: str | Path, data: dict[str, Any]) -> None:
     """Write a dict as strict, indented JSON (numpy scalars and arrays converted).
 
     NonFiniteError, before anything is written, if a value is nan or infinite.
     """
-    text = json.dumps(_plain(data, ""), indent=2, allow_nan=False)
+    text = json_text(data)
     Path(path).write_text(text + "\n")

@@ -77,9 +77,7 @@ def test_heavy_dependencies_load_on_first_use():
 
 
 def test_version_option(capsys):
-    with pytest.raises(SystemExit) as exc:
-        pmplan.cli.main(["--version"])
-    assert exc.value.code == 0
+    assert pmplan.cli.main(["--version"]) == 0, "main returns the exit status (no SystemExit)"
     assert capsys.readouterr().out.strip() == f"pmplan {version('pmplan')}"
     assert pmplan.__version__ == version("pmplan")
 

@@ -280,8 +280,10 @@ def test_one_compatibility_default():
     from pmplan.planning.problem import Problem
 
     parsed = build_parser().parse_args(["reactions"])
+    codegen = build_parser().parse_args(["codegen", "--out", "x"])
     field = {f.name: f.default for f in dataclasses.fields(Problem)}["compatibility"]
-    assert parsed.compatibility == field == DEFAULT_COMPATIBILITY == "energy"
+    assert parsed.compatibility == codegen.compatibility == field == DEFAULT_COMPATIBILITY
+    assert DEFAULT_COMPATIBILITY == "energy"
     robot = Robot.preset("paper")
     eta = np.array([[0.0792, np.radians(9.73), np.radians(9.73)]])
     zero = np.zeros((1, 3))

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pmplan.cli.common import add_robot_argument, robot_path
+from pmplan.cli.common import add_robot_argument, finite_float, int_at_least, robot_path
 from pmplan.errors import ConfigError
 from pmplan.io.csvfile import read_trajectory
 from pmplan.io.output import atomic_output_file
@@ -27,14 +27,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("trajectory", help="trajectory CSV (t, z, theta, phi, ...; f1..f3 if known)")
     add_robot_argument(p)
     p.add_argument("--out", required=True, help="animation file (.gif, or .mp4 with ffmpeg)")
-    p.add_argument("--fps", type=int, default=25, help="frames per second (default 25)")
+    p.add_argument(
+        "--fps", type=int_at_least(1, 1000), default=25, help="frames per second (default 25)"
+    )
     p.add_argument(
         "--speed",
-        type=float,
+        type=finite_float(hi=1e6, positive=True),
         default=1.0,
         help="playback speed: motion seconds per video second (default 1; 0.25 = 4x slower)",
     )
-    p.add_argument("--dpi", type=int, default=80, help="resolution (default 80 dots per inch)")
+    p.add_argument(
+        "--dpi",
+        type=int_at_least(10, 2400),
+        default=80,
+        help="resolution (default 80 dots per inch)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.set_defaults(func=run)
 

@@ -14,7 +14,7 @@ import warnings
 
 import numpy as np
 
-from pmplan.cli.common import add_robot_argument, robot_path
+from pmplan.cli.common import add_robot_argument, int_at_least, robot_path
 from pmplan.errors import ConfigError
 from pmplan.io.output import atomic_output_file
 from pmplan.model.robot import Robot
@@ -34,7 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, help="image file (.png, .pdf or .svg)")
     p.add_argument("--no-forces", action="store_true", help="do not draw the static forces")
-    p.add_argument("--dpi", type=int, default=130, help="resolution of a PNG (default 130)")
+    p.add_argument(
+        "--dpi", type=int_at_least(10, 2400), default=130, help="resolution of a PNG (default 130)"
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.set_defaults(func=run)
 

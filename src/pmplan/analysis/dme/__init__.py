@@ -27,6 +27,7 @@ from pmplan.analysis.dme.ellipsoids import (
     DmeEllipsoids,
     DmeFunctions,
     dme_ellipsoids,
+    dme_expressions,
     dme_functions,
     dme_indices,
 )
@@ -53,6 +54,7 @@ __all__ = [
     "DmeFunctions",
     "DmeMap",
     "dme_ellipsoids",
+    "dme_expressions",
     "dme_functions",
     "dme_indices",
     "dme_map",

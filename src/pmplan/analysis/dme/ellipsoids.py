@@ -59,6 +59,7 @@ __all__ = [
     "DmeEllipsoids",
     "DmeFunctions",
     "dme_ellipsoids",
+    "dme_expressions",
     "dme_functions",
     "dme_indices",
 ]
@@ -131,13 +132,17 @@ def _singular_values_rank2(A: ca.SX) -> ca.SX:
     return ca.sqrt(ca.vertcat(l1, c2 / l1))
 
 
-def _build(robot: Robot) -> DmeFunctions:
-    """Derive the DME matrices and indices of ``robot`` (module doc) as two Functions."""
-    g = robot.params.geometry
-    eta = ca.SX.sym("eta", 3)
-    K_p, J_q = robot.fn.maps(eta, ca.SX.zeros(3))[:2]
-    M_eta = robot.fn.mass_matrix(eta)
-    root_args = robot.fn.ik(eta)[3]
+def dme_expressions(
+    K_p: ca.SX, J_q: ca.SX, M_eta: ca.SX, root_args: ca.SX, l3: float | ca.SX
+) -> dict[str, ca.SX]:
+    """The DME expressions of one pose from the model's K_p (6, 3), J_q (3, 3), M_eta (3, 3),
+    root_args (3,) [m^2] and l3 [m] (numbers, or CasADi symbols: e.g. a design study's
+    parameters).
+
+    Returns M_t, J_t, A_T, A_R, n_R (the outputs of ``dme_matrices``) and the outputs of
+    ``dme_indices`` under the keys INDEX_KEYS (w_T, w_R, sig_T, sig_R, root_args, rcond,
+    det_Jq, w_Rp, sig_Rp).
+    """
     J_q_inv, det_Jq = inverse_3x3(J_q)
 
     M_t = J_q_inv.T @ M_eta @ J_q_inv
@@ -154,32 +159,56 @@ def _build(robot: Robot) -> DmeFunctions:
 
     sig_T = _singular_values3(A_T)
     sig_R = _singular_values_rank2(A_R)
-    w_T = sig_T[2] / sig_T[0]
-    w_R = sig_R[1] / sig_R[0]
     # The projection of the full DME (46) on the angular accelerations: the image of
     # |f~| <= 1 under J~_R M~^-1 = K_pR M_eta^-1 J_q^T (rank 2). For translation the
     # projection and (47) coincide (J~_T M~^-1 = A_T^-1); for rotation they do not.
     B_R = K_p[3:, :] @ inverse_3x3(M_eta)[0] @ J_q.T
     sig_Rp = _singular_values_rank2(B_R)
-    w_Rp = sig_Rp[1] / sig_Rp[0]
 
     # 2-norm condition of J_q scaled to lengths, as Robot.check_poses (closed form again).
-    J_s = J_q @ ca.diag(ca.DM([1.0, 1.0 / g.l3, 1.0 / g.l3]))
+    J_s = J_q @ ca.diag(ca.vertcat(1.0, 1.0 / l3, 1.0 / l3))
     sig_J = _singular_values3(J_s)
-    rcond = sig_J[2] / sig_J[0]
+    return {
+        "M_t": M_t,
+        "J_t": J_t,
+        "A_T": A_T,
+        "A_R": A_R,
+        "n_R": n_R,
+        "w_T": sig_T[2] / sig_T[0],
+        "w_R": sig_R[1] / sig_R[0],
+        "sig_T": sig_T,
+        "sig_R": sig_R,
+        "root_args": root_args,
+        "rcond": sig_J[2] / sig_J[0],
+        "det_Jq": det_Jq,
+        "w_Rp": sig_Rp[1] / sig_Rp[0],
+        "sig_Rp": sig_Rp,
+    }
 
+
+#: The keys of dme_expressions that are the outputs of ``dme_indices``, in order.
+INDEX_KEYS = ("w_T", "w_R", "sig_T", "sig_R", "root_args", "rcond", "det_Jq", "w_Rp", "sig_Rp")
+
+
+def _build(robot: Robot) -> DmeFunctions:
+    """Derive the DME matrices and indices of ``robot`` (module doc) as two Functions."""
+    eta = ca.SX.sym("eta", 3)
+    K_p, J_q = robot.fn.maps(eta, ca.SX.zeros(3))[:2]
+    x = dme_expressions(
+        K_p, J_q, robot.fn.mass_matrix(eta), robot.fn.ik(eta)[3], robot.params.geometry.l3
+    )
     E = ["eta"]
     matrices = ca.Function(
         "dme_matrices",
         [eta],
-        ca.cse([M_t, J_t, A_T, A_R, n_R]),
+        ca.cse([x[k] for k in ("M_t", "J_t", "A_T", "A_R", "n_R")]),
         E,
         ["M_tilde", "J_tilde", "A_T", "A_R", "n_R"],
     )
     indices = ca.Function(
         "dme_indices",
         [eta],
-        ca.cse([w_T, w_R, sig_T, sig_R, root_args, rcond, det_Jq, w_Rp, sig_Rp]),
+        ca.cse([x[k] for k in INDEX_KEYS]),
         E,
         ["w_T", "w_R", "sigma_T", "sigma_R", "root_args", "rcond_Jq", "det_Jq"]
         + ["w_R_proj", "sigma_R_proj"],

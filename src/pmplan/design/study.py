@@ -1,0 +1,360 @@
+"""Study files (TOML): a base robot, the parameters to vary, the design, the figures.
+
+The format, every key with its unit and default, is documented in
+``studies/README.md``. Unknown keys are errors; every error names the file, the key
+and the value (``ConfigError``; ``pmplan sweep`` exits with status 2).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pmplan.errors import ConfigError
+from pmplan.io.toml import read_toml
+from pmplan.model.params import load_robot_params
+from pmplan.model.presets import PRESETS, robot_file
+
+__all__ = [
+    "DESIGN_KEYS",
+    "Study",
+    "WorkspaceGrid",
+    "load_study",
+    "flatten",
+]
+
+#: Robot-file keys a study may vary (scalars the model takes symbolically) and their units.
+DESIGN_KEYS: dict[str, str] = {
+    "geometry.l1": "m",
+    "geometry.l2": "m",
+    "geometry.l3": "m",
+    "geometry.l4": "m",
+    "slider.mass": "kg",
+    "link12.mass": "kg",
+    "link12.com_from_a": "m",
+    "link3.mass": "kg",
+    "link3.com_from_a": "m",
+    "platform.mass": "kg",
+}
+METHODS = ("grid", "lhs", "sobol")
+
+_TOP = {"name", "description", "robot", "seed", "parameters", "design", "workspace",
+        "figures", "solve", "pareto"}  # fmt: skip
+_SECTIONS = {
+    "design": {"method", "samples", "levels", "scramble"},
+    "workspace": {"z", "theta", "phi", "points"},
+    "figures": {"workspace", "dme", "static_forces", "trajectory", "trajectory_samples",
+                "problems"},  # fmt: skip
+    "solve": {"compile", "intervals"},
+    "pareto": {"minimize", "maximize"},
+}
+
+
+@dataclass(frozen=True)
+class WorkspaceGrid:
+    """The grid of the workspace box: z [m], theta [rad], phi [rad] as (lower, upper),
+    points (3,) along each; the static figures are taken on its nz * nt * np poses."""
+
+    z: tuple[float, float]
+    theta: tuple[float, float]
+    phi: tuple[float, float]
+    points: tuple[int, int, int]
+
+    def poses(self) -> np.ndarray:
+        """(n, 3) poses [m, rad, rad], z slowest."""
+        axes = [np.linspace(*r, k) for r, k in zip((self.z, self.theta, self.phi), self.points)]
+        Z, T, P = np.meshgrid(*axes, indexing="ij")
+        return np.column_stack([Z.ravel(), T.ravel(), P.ravel()])
+
+    @property
+    def centre(self) -> np.ndarray:
+        """(3,) centre of the box [m, rad, rad] (the reference side of det J_q = 0)."""
+        return np.array([sum(self.z), sum(self.theta), sum(self.phi)]) / 2
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study file (SI units).
+
+    robot_path: the base robot file; robot_data: its parsed table; parameters: the varied
+    robot-file keys with (lower, upper) ranges, in file order; method: "grid", "lhs" or
+    "sobol"; samples: designs for lhs/sobol; levels: grid points per parameter;
+    workspace: the grid of the static figures; figures: which static figure groups;
+    trajectory: "paper" (eq. 49), a CSV path, or None; problems: problem files solved
+    per design, problem_names: their names (column prefixes); compile: compile the planner's Functions (gcc) per design;
+    intervals: override of the problems' collocation intervals (None: as in the files);
+    minimize, maximize: table columns of the Pareto front.
+    """
+
+    name: str
+    source: str
+    robot_path: Path
+    robot_data: dict[str, Any]
+    parameters: dict[str, tuple[float, float]]
+    method: str
+    samples: int
+    levels: dict[str, int]
+    seed: int
+    scramble: bool
+    workspace: WorkspaceGrid
+    figures: frozenset[str]
+    trajectory: str | None
+    trajectory_samples: int
+    problems: tuple[Path, ...]
+    problem_names: tuple[str, ...]
+    compile: bool
+    intervals: int | None
+    minimize: tuple[str, ...]
+    maximize: tuple[str, ...]
+    description: str = ""
+    fingerprint: str = ""
+    raw: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The varied robot-file keys, in file order."""
+        return tuple(self.parameters)
+
+
+def _fingerprint(raw: dict[str, Any], robot_data: dict[str, Any], problems: tuple[Path, ...]) -> str:
+    """A hash of everything that decides the table: the study, its base robot, its problems
+    (and the trajectory CSV it names)."""
+    blob = json.dumps([raw, robot_data], sort_keys=True, default=str)
+    for p in problems:
+        blob += p.read_text()
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables as dotted keys: {"geometry": {"l1": x}} -> {"geometry.l1": x}."""
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+class _Reader:
+    """Typed access to the parsed study, raising ConfigError naming file, key and value."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, key: str, value: Any, reason: str) -> None:
+        raise ConfigError(self.path, key, value, reason)
+
+    def number(self, key: str, value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, value, "expected a number")
+        if not math.isfinite(value):
+            self.fail(key, value, "expected a finite number")
+        return float(value)
+
+    def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            self.fail(key, value, f"expected an integer between {lo} and {hi}")
+        return int(value)
+
+    def boolean(self, key: str, value: Any) -> bool:
+        if not isinstance(value, bool):
+            self.fail(key, value, "expected true or false")
+        return bool(value)
+
+    def range(self, key: str, value: Any, positive: bool = False) -> tuple[float, float]:
+        if not isinstance(value, list) or len(value) != 2:
+            self.fail(key, value, "expected [lower, upper]")
+        lo, hi = (self.number(key, v) for v in value)
+        if not lo < hi:
+            self.fail(key, value, "expected [lower, upper] with lower < upper")
+        if positive and lo <= 0:
+            self.fail(key, value, "the range must be positive")
+        return lo, hi
+
+    def table(self, data: dict[str, Any], name: str) -> dict[str, Any]:
+        raw = data.get(name, {})
+        if not isinstance(raw, dict):
+            self.fail(name, raw, "expected a table")
+        for key in raw:
+            if key not in _SECTIONS[name]:
+                known = ", ".join(sorted(_SECTIONS[name]))
+                self.fail(f"{name}.{key}", raw[key], f"unknown key (known: {known})")
+        return raw
+
+
+def _parameters(rd: _Reader, data: dict[str, Any]) -> dict[str, tuple[float, float]]:
+    raw = data.get("parameters")
+    if not isinstance(raw, dict) or not raw:
+        rd.fail("parameters", raw, "expected a table of robot-file keys = [lower, upper]")
+    assert isinstance(raw, dict)
+    out = {}
+    for key, value in flatten(raw).items():
+        if key not in DESIGN_KEYS:
+            known = ", ".join(DESIGN_KEYS)
+            rd.fail(f"parameters.{key}", value, f"not a robot-file key a study varies ({known})")
+        out[key] = rd.range(f"parameters.{key}", value, positive=True)
+    return out
+
+
+def _design(rd: _Reader, t: dict[str, Any], keys: tuple[str, ...]):
+    method = t.get("method", "sobol")
+    if method not in METHODS:
+        rd.fail("design.method", method, f"expected one of {', '.join(METHODS)}")
+    samples = rd.integer("design.samples", t.get("samples", 16), 1, 1_000_000)
+    if method == "grid" and "samples" in t:
+        rd.fail("design.samples", t["samples"], 'not used with method = "grid" (give levels)')
+    if method != "grid" and "levels" in t:
+        rd.fail("design.levels", t["levels"], 'only with method = "grid"')
+    raw_levels = t.get("levels", 3)
+    if isinstance(raw_levels, dict):
+        levels = {}
+        for key, value in flatten(raw_levels).items():
+            if key not in keys:
+                rd.fail(f"design.levels.{key}", value, "not one of the study's parameters")
+            levels[key] = rd.integer(f"design.levels.{key}", value, 1, 10_000)
+        for key in keys:
+            if key not in levels:
+                rd.fail(f"design.levels.{key}", None, "missing: give levels for every parameter")
+    else:
+        n = rd.integer("design.levels", raw_levels, 1, 10_000)
+        levels = {key: n for key in keys}
+    if method == "grid":
+        samples = int(np.prod(list(levels.values())))
+        if samples > 1_000_000:
+            rd.fail("design.levels", raw_levels, f"{samples} designs: at most 1,000,000")
+    scramble = rd.boolean("design.scramble", t.get("scramble", True))
+    return method, samples, levels, scramble
+
+
+def _workspace(rd: _Reader, t: dict[str, Any], robot_ws: Any) -> WorkspaceGrid:
+    ranges = []
+    for key in ("z", "theta", "phi"):
+        ranges.append(
+            rd.range(f"workspace.{key}", t[key]) if key in t else tuple(getattr(robot_ws, key))
+        )
+    pts = t.get("points", [7, 7, 7])
+    if isinstance(pts, int) and not isinstance(pts, bool):
+        pts = [pts] * 3
+    if not isinstance(pts, list) or len(pts) != 3:
+        rd.fail("workspace.points", pts, "expected an integer or a list of 3 integers")
+    points = tuple(rd.integer("workspace.points", p, 1, 501) for p in pts)
+    return WorkspaceGrid(ranges[0], ranges[1], ranges[2], points)  # type: ignore[arg-type]
+
+
+def _figures(rd: _Reader, t: dict[str, Any], path: Path):
+    groups = set()
+    for key in ("workspace", "dme", "static_forces"):
+        if rd.boolean(f"figures.{key}", t.get(key, True)):
+            groups.add(key)
+    traj = t.get("trajectory", "paper")
+    if traj is False:
+        traj = None
+    elif not isinstance(traj, str):
+        rd.fail("figures.trajectory", traj, 'expected "paper", a trajectory CSV or false')
+    elif traj != "paper":
+        csv = (path.parent / traj).resolve()
+        if not csv.is_file():
+            rd.fail("figures.trajectory", traj, f"no such trajectory CSV ({csv})")
+        from pmplan.io.csvfile import read_trajectory
+
+        read_trajectory(csv)  # its own one-line errors
+        traj = str(csv)
+    samples = rd.integer("figures.trajectory_samples", t.get("trajectory_samples", 101), 2, 100000)
+    probs = t.get("problems", [])
+    if not isinstance(probs, list) or not all(isinstance(p, str) for p in probs):
+        rd.fail("figures.problems", probs, "expected a list of problem files (strings)")
+    paths = []
+    for p in probs:
+        full = (path.parent / p).resolve()
+        if not full.is_file():
+            rd.fail("figures.problems", p, f"no such problem file ({full})")
+        paths.append(full)
+    from pmplan.planning.problem_file import load_problem
+
+    names = [load_problem(p).name for p in paths]  # the problem files' own one-line errors
+    if len(set(names)) != len(names):
+        rd.fail("figures.problems", probs, f"two problems of the same name ({names})")
+    return frozenset(groups), traj, samples, tuple(paths), tuple(names)
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file (ConfigError naming file, key and value if bad)."""
+    path = Path(path)
+    rd = _Reader(path)
+    data = read_toml(path, "study")
+    for key in data:
+        if key not in _TOP:
+            rd.fail(key, data[key], f"unknown key (known: {', '.join(sorted(_TOP))})")
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            rd.fail(key, data[key], "expected a string")
+    ref = data.get("robot", "paper")
+    if not isinstance(ref, str):
+        rd.fail("robot", ref, "expected a preset name or a robot file (string)")
+    robot_path = robot_file(ref, base=path.parent).resolve()
+    if not robot_path.is_file():
+        rd.fail("robot", ref, f"no such robot file ({robot_path}) nor preset ({', '.join(PRESETS)})")
+    robot_data = read_toml(robot_path, "robot")
+    base = load_robot_params(robot_path, robot_data)
+    params = _parameters(rd, data)
+    seed = rd.integer("seed", data.get("seed", 0), 0, 2**32 - 1)
+    method, samples, levels, scramble = _design(rd, rd.table(data, "design"), tuple(params))
+    workspace = _workspace(rd, rd.table(data, "workspace"), base.workspace)
+    groups, traj, traj_samples, problems, names = _figures(rd, rd.table(data, "figures"), path)
+    solve = rd.table(data, "solve")
+    compile_ = rd.boolean("solve.compile", solve.get("compile", False))
+    intervals = (
+        rd.integer("solve.intervals", solve["intervals"], 2, 2000) if "intervals" in solve else None
+    )
+    pareto = rd.table(data, "pareto")
+    sides = []
+    for key in ("minimize", "maximize"):
+        cols = pareto.get(key, [])
+        if not isinstance(cols, list) or not all(isinstance(c, str) for c in cols):
+            rd.fail(f"pareto.{key}", cols, "expected a list of table columns (strings)")
+        sides.append(tuple(cols))
+    study = Study(
+        name=data.get("name", path.stem),
+        source=str(path),
+        robot_path=robot_path,
+        robot_data=robot_data,
+        parameters=params,
+        method=method,
+        samples=samples,
+        levels=levels,
+        seed=seed,
+        scramble=scramble,
+        workspace=workspace,
+        figures=groups,
+        trajectory=traj,
+        trajectory_samples=traj_samples,
+        problems=problems,
+        problem_names=names,
+        compile=compile_,
+        intervals=intervals,
+        minimize=sides[0],
+        maximize=sides[1],
+        description=data.get("description", ""),
+        fingerprint=_fingerprint(
+            data, robot_data, problems + ((Path(traj),) if traj not in (None, "paper") else ())
+        ),
+        raw=data,
+    )
+    from pmplan.design.columns import figure_columns
+
+    known = figure_columns(study)
+    for key, cols in (("minimize", sides[0]), ("maximize", sides[1])):
+        for c in cols:
+            if c not in known:
+                rd.fail(f"pareto.{key}", c, f"not a figure of this study ({', '.join(known)})")
+    if set(sides[0]) & set(sides[1]):
+        rd.fail("pareto", sorted(set(sides[0]) & set(sides[1])), "both minimized and maximized")
+    return study

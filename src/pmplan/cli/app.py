@@ -40,6 +40,7 @@ COMMANDS = (
     "codegen",
     "export",
     "track",
+    "sweep",
 )
 
 #: Exit statuses.

@@ -32,8 +32,12 @@ def designs(study: Study) -> np.ndarray:
     hi = np.array([r[1] for r in study.parameters.values()])
     k = len(lo)
     if study.method == "grid":
-        axes = [np.linspace(lo[j], hi[j], study.levels[key]) if study.levels[key] > 1
-                else np.array([0.5 * (lo[j] + hi[j])]) for j, key in enumerate(study.keys)]  # fmt: skip
+        axes = [
+            np.linspace(lo[j], hi[j], study.levels[key])
+            if study.levels[key] > 1
+            else np.array([0.5 * (lo[j] + hi[j])])
+            for j, key in enumerate(study.keys)
+        ]
         return np.array(list(itertools.product(*axes)), dtype=float).reshape(-1, k)
     engine: qmc.QMCEngine
     if study.method == "lhs":

@@ -12,11 +12,12 @@ it keeps one Evaluator per study per worker process.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -46,7 +47,7 @@ def empty_row(study: Study, design_id: int, values: np.ndarray) -> dict[str, Any
 
 
 @contextmanager
-def _quiet() -> Iterator[None]:
+def quiet_robot_warnings() -> Iterator[None]:
     """The paper's inertias warn on every load: once per study is enough (the CLI warns)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
@@ -76,7 +77,7 @@ class Evaluator:
         from pmplan.planning.problem_file import load_problem
 
         self.study = study
-        with _quiet():
+        with quiet_robot_warnings():
             self.base = load_robot_params(study.robot_path, study.robot_data)
             self.problems: list[Problem] = [load_problem(p) for p in study.problems]
         if study.intervals is not None:
@@ -126,7 +127,9 @@ class Evaluator:
             fig["static_f_max_N"] = float(f_max.max())
         return fig, ""
 
-    def trajectory_figures(self, params: RobotParams, p: np.ndarray) -> tuple[dict[str, float], str]:
+    def trajectory_figures(
+        self, params: RobotParams, p: np.ndarray
+    ) -> tuple[dict[str, float], str]:
         """Peak |f_i| and the integral of f^T f along the reference trajectory, or a reason."""
         tr = self.trajectory
         assert tr is not None
@@ -145,7 +148,9 @@ class Evaluator:
             "traj_force_l2_N2s": float(np.trapezoid(np.sum(f**2, axis=1), tr.t)),
         }, ""
 
-    def problem_figures(self, problem: Problem, params: RobotParams) -> tuple[dict[str, float], str]:
+    def problem_figures(
+        self, problem: Problem, params: RobotParams
+    ) -> tuple[dict[str, float], str]:
         """Solve ``problem`` for the design's robot (verified as ``pmplan solve``): its figures
         (prefixed by the problem's name), or a reason."""
         from pmplan.planning.planner import solve
@@ -161,9 +166,11 @@ class Evaluator:
                     fs = robot.static_forces(b.eta)
                     if np.any(np.abs(fs) > lim):
                         raise ConfigError(
-                            problem.source, "limits.f_max", lim.tolist(),
+                            problem.source,
+                            "limits.f_max",
+                            lim.tolist(),
                             f"below the static force {np.round(fs, 2).tolist()} N at the {which}",
-                        )  # fmt: skip
+                        )
             with _compile_setting(self.study.compile):
                 res = solve(dataclasses.replace(problem, robot=robot))
         except (PmplanError, PoseError) as exc:
@@ -187,19 +194,19 @@ class Evaluator:
         p = np.asarray(values, float)
         reasons: list[str] = []
         try:
-            with _quiet():
+            with quiet_robot_warnings():
                 params = design_params(self.study, p, f"design {design_id}")
         except ConfigError as exc:
             row["reason"] = f"not a valid robot: key '{exc.key}' = {exc.value!r}: {exc.reason}"
             row["work_wall_s"] = time.perf_counter() - t0
             return row
-        parts = []
+        parts: list[Callable[[], tuple[dict[str, float], str]]] = []
         if self.study.figures:
-            parts.append(lambda: self.static_figures(params, p))
+            parts.append(functools.partial(self.static_figures, params, p))
         if self.trajectory is not None:
-            parts.append(lambda: self.trajectory_figures(params, p))
+            parts.append(functools.partial(self.trajectory_figures, params, p))
         for problem in self.problems:
-            parts.append(lambda pr=problem: self.problem_figures(pr, params))
+            parts.append(functools.partial(self.problem_figures, problem, params))
         for part in parts:
             try:
                 fig, reason = part()

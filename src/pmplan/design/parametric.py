@@ -61,13 +61,19 @@ class ParametricModel:
         f_rest = stacked_inverse_dynamics(pose, eta, zero, zero, sp)
         f = stacked_inverse_dynamics(pose, eta, eta_d, eta_dd, sp)
         self.static = ca.Function(
-            "design_static", [eta, p], [ca.cse(ca.vertcat(*head, x["w_T"], x["w_R"], x["w_Rp"],
-                                                          f_rest))], ["eta", "p"], ["out"]
-        )  # fmt: skip
+            "design_static",
+            [eta, p],
+            [ca.cse(ca.vertcat(*head, x["w_T"], x["w_R"], x["w_Rp"], f_rest))],
+            ["eta", "p"],
+            ["out"],
+        )
         self.motion = ca.Function(
-            "design_motion", [eta, eta_d, eta_dd, p], [ca.cse(ca.vertcat(*head, f))],
-            ["eta", "eta_d", "eta_dd", "p"], ["out"],
-        )  # fmt: skip
+            "design_motion",
+            [eta, eta_d, eta_dd, p],
+            [ca.cse(ca.vertcat(*head, f))],
+            ["eta", "eta_d", "eta_dd", "p"],
+            ["out"],
+        )
         self._maps: dict[tuple[str, int], ca.Function] = {}
 
     def _mapped(self, which: str, n: int) -> ca.Function:

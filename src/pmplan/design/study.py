@@ -44,13 +44,29 @@ DESIGN_KEYS: dict[str, str] = {
 }
 METHODS = ("grid", "lhs", "sobol")
 
-_TOP = {"name", "description", "robot", "seed", "parameters", "design", "workspace",
-        "figures", "solve", "pareto"}  # fmt: skip
+_TOP = {
+    "name",
+    "description",
+    "robot",
+    "seed",
+    "parameters",
+    "design",
+    "workspace",
+    "figures",
+    "solve",
+    "pareto",
+}
 _SECTIONS = {
     "design": {"method", "samples", "levels", "scramble"},
     "workspace": {"z", "theta", "phi", "points"},
-    "figures": {"workspace", "dme", "static_forces", "trajectory", "trajectory_samples",
-                "problems"},  # fmt: skip
+    "figures": {
+        "workspace",
+        "dme",
+        "static_forces",
+        "trajectory",
+        "trajectory_samples",
+        "problems",
+    },
     "solve": {"compile", "intervals"},
     "pareto": {"minimize", "maximize"},
 }
@@ -68,7 +84,10 @@ class WorkspaceGrid:
 
     def poses(self) -> np.ndarray:
         """(n, 3) poses [m, rad, rad], z slowest."""
-        axes = [np.linspace(*r, k) for r, k in zip((self.z, self.theta, self.phi), self.points)]
+        axes = [
+            np.linspace(*r, k)
+            for r, k in zip((self.z, self.theta, self.phi), self.points, strict=True)
+        ]
         Z, T, P = np.meshgrid(*axes, indexing="ij")
         return np.column_stack([Z.ravel(), T.ravel(), P.ravel()])
 
@@ -87,7 +106,8 @@ class Study:
     "sobol"; samples: designs for lhs/sobol; levels: grid points per parameter;
     workspace: the grid of the static figures; figures: which static figure groups;
     trajectory: "paper" (eq. 49), a CSV path, or None; problems: problem files solved
-    per design, problem_names: their names (column prefixes); compile: compile the planner's Functions (gcc) per design;
+    per design, problem_names: their names (column prefixes); compile: compile the
+    planner's Functions (gcc) per design;
     intervals: override of the problems' collocation intervals (None: as in the files);
     minimize, maximize: table columns of the Pareto front.
     """
@@ -122,7 +142,9 @@ class Study:
         return tuple(self.parameters)
 
 
-def _fingerprint(raw: dict[str, Any], robot_data: dict[str, Any], problems: tuple[Path, ...]) -> str:
+def _fingerprint(
+    raw: dict[str, Any], robot_data: dict[str, Any], problems: tuple[Path, ...]
+) -> str:
     """A hash of everything that decides the table: the study, its base robot, its problems
     (and the trajectory CSV it names)."""
     blob = json.dumps([raw, robot_data], sort_keys=True, default=str)
@@ -301,7 +323,9 @@ def load_study(path: str | Path) -> Study:
         rd.fail("robot", ref, "expected a preset name or a robot file (string)")
     robot_path = robot_file(ref, base=path.parent).resolve()
     if not robot_path.is_file():
-        rd.fail("robot", ref, f"no such robot file ({robot_path}) nor preset ({', '.join(PRESETS)})")
+        rd.fail(
+            "robot", ref, f"no such robot file ({robot_path}) nor preset ({', '.join(PRESETS)})"
+        )
     robot_data = read_toml(robot_path, "robot")
     base = load_robot_params(robot_path, robot_data)
     params = _parameters(rd, data)

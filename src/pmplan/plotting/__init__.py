@@ -15,6 +15,7 @@ from .model import plot_benchmark, plot_forces_vs_paper, plot_parasitic
 from .reactions import plot_deformation, plot_reactions
 from .retime import plot_retime
 from .solution import plot_force_overlay, plot_solution
+from .study import plot_pareto
 from .tracking import plot_tracking
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "plot_dme_global",
     "plot_dme_maps",
     "plot_force_overlay",
+    "plot_pareto",
     "plot_forces",
     "plot_forces_vs_paper",
     "plot_mechanism",

@@ -1,0 +1,84 @@
+"""``pmplan sweep STUDY.toml --out DIR [--workers N | --scheduler tcp://HOST:PORT] [--resume]``:
+evaluate every design of a study on dask.distributed; the table, Pareto plots, the
+non-dominated designs as robot files, summary.json."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+from pmplan.errors import ConfigError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep", help="evaluate the designs of a study file on Dask")
+    p.add_argument("study", help="study file (TOML), see studies/README.md")
+    p.add_argument("--out", default=None, help="output directory (default results/<study name>)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes of a local cluster, one thread each (default: the CPUs)",
+    )
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of an existing Dask scheduler, e.g. tcp://HOST:8786",
+    )
+    p.add_argument("--resume", action="store_true", help="continue a study in --out")
+    p.add_argument("--force", action="store_true", help="replace an existing output directory")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--flush-rows", type=int, default=16, help="rows per Parquet part (default 16)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pmplan.design.outputs import pareto_front, write_outputs
+    from pmplan.design.runner import run_sweep
+    from pmplan.design.study import load_study
+    from pmplan.model.params import PhysicalConsistencyWarning
+    from pmplan.plotting import plot_pareto, save_figure
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("<command line>", "--workers", args.workers, "must be at least 1")
+    if args.flush_rows < 1:
+        raise ConfigError("<command line>", "--flush-rows", args.flush_rows, "must be at least 1")
+    study = load_study(args.study)
+    out = Path(args.out) if args.out else Path("results") / study.name
+    workers = args.workers or (None if args.scheduler else os.cpu_count() or 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # warned once by load_study
+        report = run_sweep(
+            study,
+            out,
+            workers=workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            force=args.force,
+            progress=False if args.no_progress else None,
+            flush_rows=args.flush_rows,
+        )
+        summary = write_outputs(study, report)
+    front = pareto_front(study, report.table)
+    if front is not None:
+        fig = plot_pareto(
+            front.columns, front.values, front.ok, front.front, front.maximize, title=study.name
+        )
+        tmp = out / ".pareto.png.tmp.png"
+        save_figure(fig, tmp)
+        os.replace(tmp, out / "pareto.png")
+    print(
+        f"{study.name}: {report.n_designs} designs, {report.ok} ok, {report.failed} failed "
+        f"({report.resumed} from a previous run, {report.evaluated} evaluated on "
+        f"{report.workers} workers in {report.wall_s:.1f} s)"
+    )
+    if front is not None:
+        ids = summary["pareto"]["design_ids"]
+        print(f"  Pareto front ({', '.join(front.columns)}): designs {ids}")
+    print(
+        f"wrote {out}/designs.parquet, designs.csv, summary.json"
+        + (", pareto.png, pareto/" if front is not None else "")
+    )
+    return 0

@@ -1,0 +1,56 @@
+"""Robot files of designs: the base robot's table with a design's values, as TOML.
+
+The written file is read back with ``load_robot_params`` before it is kept, so every
+file written is a valid robot file (``pmplan solve`` takes it as ``robot = "<file>"``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+from pmplan.model.params import load_robot_params
+
+__all__ = ["dumps_robot", "write_robot_file"]
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        x = float(v)
+        if not math.isfinite(x):
+            raise ValueError(f"not a finite number: {v!r}")
+        return repr(x)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to a robot file")
+
+
+def dumps_robot(data: dict[str, Any], header: str = "") -> str:
+    """TOML text of a robot table {section: {key: value}} (numbers, lists, strings)."""
+    lines = [f"# {line}" for line in header.splitlines()] if header else []
+    for section, table in data.items():
+        if not isinstance(table, dict):
+            raise TypeError(f"robot file section {section!r} is not a table")
+        lines += ["", f"[{section}]"]
+        lines += [f"{key} = {_value(v)}" for key, v in table.items()]
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def write_robot_file(path: str | Path, data: dict[str, Any], header: str = "") -> Path:
+    """Write ``data`` as a robot file at ``path`` (checked by loading it back first)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(dumps_robot(data, header))
+    try:
+        load_robot_params(tmp)
+    except Exception:
+        tmp.unlink()
+        raise
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,228 @@
+"""Run a study on dask.distributed: one task per design, rows streamed to Parquet.
+
+    report = run_sweep(load_study("studies/link_lengths.toml"), Path("results/ll"), workers=2)
+
+By default a LocalCluster of ``workers`` processes with one thread each (IPOPT and MUMPS
+are not thread-safe; CasADi Functions stay in the process that built them); with
+``scheduler="tcp://host:port"`` an existing cluster (dask-jobqueue, Kubernetes, ...)
+whose workers have pmplan installed. The study is sent to every worker once
+(``scatter``); each task carries a design id and its parameter vector, and each worker
+process builds its Evaluator (the parametric model, the problems) on its first task.
+Rows are written as they finish (``pmplan.design.table``): a killed run loses at most the
+rows not yet flushed, and ``resume=True`` evaluates only the designs not on disk.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+
+from pmplan.design.designs import designs
+from pmplan.design.evaluate import empty_row, evaluate_design
+from pmplan.design.study import Study
+from pmplan.design.table import PartWriter, consolidate, read_parts, write_table
+from pmplan.errors import ConfigError
+from pmplan.io.output import OutputExistsError
+
+__all__ = ["SweepReport", "run_sweep"]
+
+#: Rows per Parquet part, and the longest time rows wait before they are written [s].
+FLUSH_ROWS = 16
+FLUSH_SECONDS = 5.0
+META = "study.json"
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What a run did. table: the whole table (sorted by design_id); n_designs: the
+    study's; resumed: rows found on disk at the start; evaluated: rows computed now;
+    workers: worker processes; wall_s: the run's wall time [s] (cluster start included);
+    tasks_wall_s: from the first submission to the last row [s]."""
+
+    out: Path
+    table: pa.Table
+    n_designs: int
+    resumed: int
+    evaluated: int
+    workers: int
+    scheduler: str
+    wall_s: float
+    tasks_wall_s: float
+
+    @property
+    def ok(self) -> int:
+        """Rows with status "ok"."""
+        return sum(1 for s in self.table.column("status").to_pylist() if s == "ok")
+
+    @property
+    def failed(self) -> int:
+        """Rows with status "failed"."""
+        return self.table.num_rows - self.ok
+
+
+def _prepare(out: Path, study: Study, n: int, resume: bool, force: bool) -> None:
+    """Create ``out`` (or check that it holds this study's rows when resuming)."""
+    meta = out / META
+    if out.exists() and resume and meta.is_file():
+        old = json.loads(meta.read_text())
+        if old.get("fingerprint") != study.fingerprint:
+            raise ConfigError(
+                meta,
+                "fingerprint",
+                old.get("fingerprint"),
+                f"{out} holds another study's rows ({old.get('study_file')}), or the study, its "
+                f"robot or problems changed since (now {study.fingerprint}): not resumable",
+            )
+        return
+    if out.exists() and not resume:
+        if not force:
+            raise OutputExistsError(f"{out}: exists; pass --resume to continue it or --force")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    info = {
+        "study": study.name,
+        "study_file": study.source,
+        "fingerprint": study.fingerprint,
+        "n_designs": n,
+        "keys": list(study.keys),
+    }
+    meta.write_text(json.dumps(info, indent=2) + "\n")
+
+
+@contextmanager
+def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
+    """A dask Client: to ``scheduler``, or to a new LocalCluster of processes."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="15s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(
+                "<command line>", "--scheduler", scheduler, f"cannot connect: {exc}"
+            ) from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    cluster = LocalCluster(
+        n_workers=workers or 1,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+def _progress(total: int, initial: int, show: bool | None) -> Any:
+    from tqdm import tqdm
+
+    disable = not sys.stderr.isatty() if show is None else not show
+    return tqdm(total=total, initial=initial, disable=disable, unit="design", desc="sweep")
+
+
+def run_sweep(
+    study: Study,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    force: bool = False,
+    progress: bool | None = None,
+    flush_rows: int = FLUSH_ROWS,
+    flush_seconds: float = FLUSH_SECONDS,
+) -> SweepReport:
+    """Evaluate every design of ``study`` not yet in ``out`` and write the table.
+
+    workers: processes of the LocalCluster (default 1; ignored with ``scheduler``);
+    resume: keep the rows in ``out`` and evaluate the others (``out`` must hold this
+    study's rows); force: replace an existing ``out``; progress: a progress bar (None:
+    when stderr is a terminal); flush_rows, flush_seconds: when finished rows are
+    written. Writes ``out/parts/``, ``out/designs.parquet`` and ``out/designs.csv``.
+    """
+    t_start = time.perf_counter()
+    out = Path(out)
+    D = designs(study)
+    n = len(D)
+    _prepare(out, study, n, resume, force)
+    done = set(read_parts(out, study).column("design_id").to_pylist())
+    todo = [i for i in range(n) if i not in done]
+    writer = PartWriter(out, study)
+    n_workers, where, tasks_wall = 0, scheduler or "LocalCluster", 0.0
+    if todo:
+        with _client(workers, scheduler) as client, _progress(n, len(done), progress) as bar:
+            n_workers = len(client.scheduler_info().get("workers", {}))
+            tasks_wall = _run_tasks(client, study, D, todo, writer, bar, flush_rows, flush_seconds)
+    table = consolidate(out, study)
+    write_table(table, out)
+    return SweepReport(
+        out,
+        table,
+        n,
+        len(done),
+        len(todo),
+        n_workers,
+        where,
+        time.perf_counter() - t_start,
+        tasks_wall,
+    )
+
+
+def _run_tasks(
+    client: Any,
+    study: Study,
+    D: Any,
+    todo: list[int],
+    writer: PartWriter,
+    bar: Any,
+    flush_rows: int,
+    flush_seconds: float,
+) -> float:
+    """Submit the designs ``todo``, write their rows as they finish; returns the wall time."""
+    from dask.distributed import as_completed
+
+    t0 = time.perf_counter()
+    shared = client.scatter(study, broadcast=True)
+    futures = {
+        client.submit(
+            evaluate_design, shared, i, D[i].tolist(), key=f"pmplan-design-{study.fingerprint}-{i}"
+        ): i
+        for i in todo
+    }
+    buffer: list[dict[str, Any]] = []
+    last = time.perf_counter()
+    try:
+        for fut in as_completed(futures):
+            i = futures[fut]
+            try:
+                row = fut.result()
+            except Exception as exc:  # the worker died (e.g. KilledWorker): a row says so
+                row = empty_row(study, i, D[i])
+                row["reason"] = f"error: {type(exc).__name__}: {exc}"
+            fut.release()
+            buffer.append(row)
+            bar.update(1)
+            if len(buffer) >= flush_rows or time.perf_counter() - last >= flush_seconds:
+                writer.write(buffer)
+                buffer, last = [], time.perf_counter()
+    finally:
+        writer.write(buffer)  # interrupted or not, what finished is kept
+    return time.perf_counter() - t0

@@ -33,7 +33,7 @@ from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory, paper_trajectory
 from pmplan.planning.problem import Problem
 
-__all__ = ["Evaluator", "evaluate_design", "empty_row"]
+__all__ = ["Evaluator", "evaluate_design", "empty_row", "warm_up"]
 
 _EVALUATORS: dict[str, Evaluator] = {}
 
@@ -228,6 +228,19 @@ def evaluator(study: Study) -> Evaluator:
         ev = Evaluator(study)
         _EVALUATORS[study.fingerprint] = ev
     return ev
+
+
+def warm_up(study: Study) -> float:
+    """Build this process's Evaluator of ``study`` now; returns the seconds it took (0 if it
+    existed; NaN if it failed: then every task of the study records why)."""
+    t0 = time.perf_counter()
+    if study.fingerprint in _EVALUATORS:
+        return 0.0
+    try:
+        evaluator(study)
+    except Exception:
+        return math.nan
+    return time.perf_counter() - t0
 
 
 def evaluate_design(study: Study, design_id: int, values: list[float]) -> dict[str, Any]:

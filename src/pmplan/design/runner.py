@@ -6,8 +6,9 @@ By default a LocalCluster of ``workers`` processes with one thread each (IPOPT a
 are not thread-safe; CasADi Functions stay in the process that built them); with
 ``scheduler="tcp://host:port"`` an existing cluster (dask-jobqueue, Kubernetes, ...)
 whose workers have pmplan installed. The study is sent to every worker once
-(``scatter``); each task carries a design id and its parameter vector, and each worker
-process builds its Evaluator (the parametric model, the problems) on its first task.
+(``scatter``); each task carries a design id and its parameter vector. Every worker
+process builds its Evaluator (the parametric model, the problems) before the first task
+(``client.run``; a worker that joins later builds it on its first task).
 Rows are written as they finish (``pmplan.design.table``): a killed run loses at most the
 rows not yet flushed, and ``resume=True`` evaluates only the designs not on disk.
 """
@@ -28,7 +29,7 @@ from typing import Any
 import pyarrow as pa
 
 from pmplan.design.designs import designs
-from pmplan.design.evaluate import empty_row, evaluate_design
+from pmplan.design.evaluate import empty_row, evaluate_design, warm_up
 from pmplan.design.study import Study
 from pmplan.design.table import PartWriter, consolidate, read_parts, write_table
 from pmplan.errors import ConfigError
@@ -46,8 +47,9 @@ META = "study.json"
 class SweepReport:
     """What a run did. table: the whole table (sorted by design_id); n_designs: the
     study's; resumed: rows found on disk at the start; evaluated: rows computed now;
-    workers: worker processes; wall_s: the run's wall time [s] (cluster start included);
-    tasks_wall_s: from the first submission to the last row [s]."""
+    workers: worker processes; wall_s: the run's wall time [s] (cluster start and the
+    workers' build of the study's Functions included); tasks_wall_s: from the first
+    submission to the last row [s]."""
 
     out: Path
     table: pa.Table
@@ -196,9 +198,14 @@ def _run_tasks(
     flush_rows: int,
     flush_seconds: float,
 ) -> float:
-    """Submit the designs ``todo``, write their rows as they finish; returns the wall time."""
+    """Build the study's Functions on every worker, then submit the designs ``todo`` and
+    write their rows as they finish; returns the wall time of the tasks (after the build)."""
     from dask.distributed import as_completed
 
+    try:  # each worker imports pmplan and builds its Evaluator once, before the clock starts
+        client.run(warm_up, study)
+    except Exception:  # noqa: S110 - e.g. a worker without pmplan: its tasks' rows say why
+        pass
     t0 = time.perf_counter()
     shared = client.scatter(study, broadcast=True)
     futures = {

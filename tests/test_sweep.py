@@ -73,7 +73,7 @@ def scheduler():
         n_workers=2,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        dashboard_address=":0",
         silence_logs=logging.ERROR,
     )
     yield cluster.scheduler_address
@@ -107,7 +107,7 @@ def test_two_workers_give_the_table_of_a_plain_loop(tiny):
 def test_resume_after_a_killed_run_gives_the_same_table(scheduler, tmp_path):
     """The run (a client of the shared cluster) is killed with SIGKILL after three rows;
     --resume evaluates only the others; the table is that of an uninterrupted loop."""
-    text = TINY.replace("samples = 8", "samples = 16").replace("[5, 5, 5]", "[21, 25, 25]")
+    text = TINY.replace("samples = 8", "samples = 16").replace("[5, 5, 5]", "[11, 13, 13]")
     path = tmp_path / "slow.toml"
     path.write_text(text)
     study = load_study(path)
@@ -127,6 +127,8 @@ def test_resume_after_a_killed_run_gives_the_same_table(scheduler, tmp_path):
         scheduler,
         "--flush-rows",
         "1",
+        "--batch",
+        "1",
         "--no-progress",
     ]
     proc = subprocess.Popen(
@@ -137,7 +139,7 @@ def test_resume_after_a_killed_run_gives_the_same_table(scheduler, tmp_path):
         while len(list((out / "parts").glob("part-*.parquet"))) < 3:
             assert proc.poll() is None, "the run ended before it could be killed"
             assert time.monotonic() < deadline, "no rows written within 120 s"
-            time.sleep(0.02)
+            time.sleep(0.01)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the command and its worker processes
         proc.wait()

@@ -31,6 +31,12 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing output directory")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--flush-rows", type=int, default=16, help="rows per Parquet part (default 16)")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        help="designs per task (default 1 for studies that solve problems, else 8)",
+    )
     p.set_defaults(func=run)
 
 
@@ -43,8 +49,9 @@ def run(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError("<command line>", "--workers", args.workers, "must be at least 1")
-    if args.flush_rows < 1:
-        raise ConfigError("<command line>", "--flush-rows", args.flush_rows, "must be at least 1")
+    for opt, value in (("--flush-rows", args.flush_rows), ("--batch", args.batch)):
+        if value is not None and value < 1:
+            raise ConfigError("<command line>", opt, value, "must be at least 1")
     study = load_study(args.study)
     out = Path(args.out) if args.out else Path("results") / study.name
     workers = args.workers or (None if args.scheduler else os.cpu_count() or 1)
@@ -59,6 +66,7 @@ def run(args) -> int:
             force=args.force,
             progress=False if args.no_progress else None,
             flush_rows=args.flush_rows,
+            batch=args.batch,
         )
         summary = write_outputs(study, report)
     front = pareto_front(study, report.table)

@@ -5,7 +5,7 @@ parametric model, the workspace grid, the reference trajectory, the problems);
 ``evaluate(design_id, values)`` returns the design's row (``pmplan.design.columns``),
 never raising: a design that fails (not a valid robot, a trajectory it cannot follow, a
 solve that fails or does not verify) is a row with status "failed" and its reason, with
-the figures that could be computed. ``evaluate_design`` is the task a Dask worker runs;
+the figures that could be computed. ``evaluate_designs`` is the task a Dask worker runs;
 it keeps one Evaluator per study per worker process.
 """
 
@@ -33,7 +33,7 @@ from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory, paper_trajectory
 from pmplan.planning.problem import Problem
 
-__all__ = ["Evaluator", "evaluate_design", "empty_row", "warm_up"]
+__all__ = ["Evaluator", "evaluate_designs", "empty_row", "warm_up"]
 
 _EVALUATORS: dict[str, Evaluator] = {}
 
@@ -243,14 +243,19 @@ def warm_up(study: Study) -> float:
     return time.perf_counter() - t0
 
 
-def evaluate_design(study: Study, design_id: int, values: list[float]) -> dict[str, Any]:
-    """The Dask task: the row of one design, from this worker's cached Evaluator."""
+def evaluate_designs(
+    study: Study, design_ids: list[int], values: list[list[float]]
+) -> list[dict[str, Any]]:
+    """The Dask task: the rows of some designs, from this worker's cached Evaluator."""
     try:
-        return evaluator(study).evaluate(design_id, np.asarray(values, float))
+        ev = evaluator(study)
     except Exception as exc:  # the Evaluator itself failed to build: every row says why
-        row = empty_row(study, design_id, np.asarray(values, float))
-        row["reason"] = f"error: {type(exc).__name__}: {exc}"
-        return row
+        pairs = zip(design_ids, values, strict=True)
+        rows = [empty_row(study, i, np.asarray(v, float)) for i, v in pairs]
+        for row in rows:
+            row["reason"] = f"error: {type(exc).__name__}: {exc}"
+        return rows
+    return [ev.evaluate(i, np.asarray(v, float)) for i, v in zip(design_ids, values, strict=True)]
 
 
 # The static groups' columns, for the tests and the docs.

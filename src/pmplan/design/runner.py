@@ -29,7 +29,7 @@ from typing import Any
 import pyarrow as pa
 
 from pmplan.design.designs import designs
-from pmplan.design.evaluate import empty_row, evaluate_design, warm_up
+from pmplan.design.evaluate import empty_row, evaluate_designs, warm_up
 from pmplan.design.study import Study
 from pmplan.design.table import PartWriter, consolidate, read_parts, write_table
 from pmplan.errors import ConfigError
@@ -40,6 +40,8 @@ __all__ = ["SweepReport", "run_sweep"]
 #: Rows per Parquet part, and the longest time rows wait before they are written [s].
 FLUSH_ROWS = 16
 FLUSH_SECONDS = 5.0
+#: Designs per task of a study without problems to solve.
+STATIC_BATCH = 8
 META = "study.json"
 
 
@@ -122,7 +124,7 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         n_workers=workers or 1,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        dashboard_address=":0",  # a free port: never collides with another cluster
         silence_logs=logging.ERROR,
     )
     client = Client(cluster)
@@ -151,6 +153,7 @@ def run_sweep(
     progress: bool | None = None,
     flush_rows: int = FLUSH_ROWS,
     flush_seconds: float = FLUSH_SECONDS,
+    batch: int | None = None,
 ) -> SweepReport:
     """Evaluate every design of ``study`` not yet in ``out`` and write the table.
 
@@ -158,7 +161,9 @@ def run_sweep(
     resume: keep the rows in ``out`` and evaluate the others (``out`` must hold this
     study's rows); force: replace an existing ``out``; progress: a progress bar (None:
     when stderr is a terminal); flush_rows, flush_seconds: when finished rows are
-    written. Writes ``out/parts/``, ``out/designs.parquet`` and ``out/designs.csv``.
+    written; batch: designs per task (None: 1 if the study solves problems, else
+    STATIC_BATCH: static figures take milliseconds, a task's round trip about as much).
+    Writes ``out/parts/``, ``out/designs.parquet`` and ``out/designs.csv``.
     """
     t_start = time.perf_counter()
     out = Path(out)
@@ -172,7 +177,10 @@ def run_sweep(
     if todo:
         with _client(workers, scheduler) as client, _progress(n, len(done), progress) as bar:
             n_workers = len(client.scheduler_info().get("workers", {}))
-            tasks_wall = _run_tasks(client, study, D, todo, writer, bar, flush_rows, flush_seconds)
+            size = batch or (1 if study.problems else STATIC_BATCH)
+            tasks_wall = _run_tasks(
+                client, study, D, todo, writer, bar, flush_rows, flush_seconds, size
+            )
     table = consolidate(out, study)
     write_table(table, out)
     return SweepReport(
@@ -197,9 +205,11 @@ def _run_tasks(
     bar: Any,
     flush_rows: int,
     flush_seconds: float,
+    batch: int,
 ) -> float:
-    """Build the study's Functions on every worker, then submit the designs ``todo`` and
-    write their rows as they finish; returns the wall time of the tasks (after the build)."""
+    """Build the study's Functions on every worker, then submit the designs ``todo`` in
+    tasks of ``batch`` designs and write their rows as they finish; returns the wall time
+    of the tasks (after the build)."""
     from dask.distributed import as_completed
 
     try:  # each worker imports pmplan and builds its Evaluator once, before the clock starts
@@ -208,25 +218,28 @@ def _run_tasks(
         pass
     t0 = time.perf_counter()
     shared = client.scatter(study, broadcast=True)
+    chunks = [todo[k : k + batch] for k in range(0, len(todo), batch)]
     futures = {
         client.submit(
-            evaluate_design, shared, i, D[i].tolist(), key=f"pmplan-design-{study.fingerprint}-{i}"
-        ): i
-        for i in todo
-    }
+            evaluate_designs, shared, ids, [D[i].tolist() for i in ids],
+            key=f"pmplan-designs-{study.fingerprint}-{ids[0]}-{len(ids)}",
+        ): ids
+        for ids in chunks
+    }  # fmt: skip
     buffer: list[dict[str, Any]] = []
     last = time.perf_counter()
     try:
         for fut in as_completed(futures):
-            i = futures[fut]
+            ids = futures[fut]
             try:
-                row = fut.result()
-            except Exception as exc:  # the worker died (e.g. KilledWorker): a row says so
-                row = empty_row(study, i, D[i])
-                row["reason"] = f"error: {type(exc).__name__}: {exc}"
+                rows = fut.result()
+            except Exception as exc:  # the worker died (e.g. KilledWorker): rows say so
+                rows = [empty_row(study, i, D[i]) for i in ids]
+                for row in rows:
+                    row["reason"] = f"error: {type(exc).__name__}: {exc}"
             fut.release()
-            buffer.append(row)
-            bar.update(1)
+            buffer += rows
+            bar.update(len(rows))
             if len(buffer) >= flush_rows or time.perf_counter() - last >= flush_seconds:
                 writer.write(buffer)
                 buffer, last = [], time.perf_counter()

@@ -16,7 +16,7 @@ pmplan and building the study's Functions). Also: the per-design cost of the sta
 figures from the parametric model (built once) against rebuilding Robot + dme_map per
 design (the path without pmplan.design).
 
-    .venv/bin/python benchmarks/bench_sweep.py [--static 64] [--solve 6] [--intervals 20]
+    .venv/bin/python benchmarks/bench_sweep.py [--static 128] [--solve 4] [--intervals 20]
 
 The machine is shared: the load average is printed with the results.
 """
@@ -105,8 +105,8 @@ def per_robot_cost(study, k: int) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--static", type=int, default=64, help="designs of the static study")
-    ap.add_argument("--solve", type=int, default=6, help="designs of the min-time study")
+    ap.add_argument("--static", type=int, default=128, help="designs of the static study")
+    ap.add_argument("--solve", type=int, default=4, help="designs of the min-time study")
     ap.add_argument("--intervals", type=int, default=20, help="collocation intervals")
     args = ap.parse_args()
     warnings.simplefilter("ignore", PhysicalConsistencyWarning)

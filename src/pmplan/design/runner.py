@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import logging
 import shutil
-import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -136,10 +135,14 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
 
 
 def _progress(total: int, initial: int, show: bool | None) -> Any:
+    """pmplan's progress bar (tqdm on a terminal); show False: none, True: always."""
     from tqdm import tqdm
 
-    disable = not sys.stderr.isatty() if show is None else not show
-    return tqdm(total=total, initial=initial, disable=disable, unit="design", desc="sweep")
+    from pmplan.terminal import progress_bar
+
+    if show is None:
+        return progress_bar(total, "sweep", "design", initial=initial)
+    return tqdm(total=total, initial=initial, disable=not show, unit="design", desc="sweep")
 
 
 def run_sweep(

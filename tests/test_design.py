@@ -274,3 +274,23 @@ def test_design_robot_files_read_back_as_the_design(tmp_path):
     ), "the written file is not the design"
     base = load_robot_params(preset_path("paper"))
     assert back.link3 == base.link3, "keys not varied must stay the base robot's"
+
+
+def test_a_failed_solve_is_a_failed_row_with_ipopts_message(tmp_path):
+    """problems/infeasible_too_fast.toml cannot be solved by any of these designs: the row
+    says which problem and why, and keeps the figures that could be computed."""
+    infeasible = (PROBLEMS / "infeasible_too_fast.toml").as_posix()
+    text = VALID.replace("trajectory_samples = 51", f'problems = ["{infeasible}"]')
+    study = load_study(write(tmp_path, text + "\n[solve]\nintervals = 5\n"))
+    D = designs(study)
+    light, heavy = int(np.argmin(D[:, 1])), int(np.argmax(D[:, 1]))  # platform masses
+    ev = Evaluator(study)
+    row = ev.evaluate(heavy, D[heavy])  # 260 N cannot even hold it at rest: no solve
+    assert row["status"] == "failed" and "below the static force" in row["reason"], row
+    row = ev.evaluate(light, D[light])
+    assert row["status"] == "failed", row
+    assert row["reason"].startswith("infeasible_too_fast: ") and "IPOPT" in row["reason"], row
+    assert np.isnan(row["infeasible_too_fast.duration_s"]), "a failed solve has no optimum"
+    assert row["infeasible_too_fast.solve_wall_s"] > 0, "its time is still recorded"
+    assert 0 < row["singularity_free_fraction"] <= 1, "the static figures are kept"
+    assert np.isfinite(row["traj_f_peak_N"]), "the trajectory figures are kept"

@@ -5,6 +5,7 @@ non-dominated designs as robot files, summary.json."""
 from __future__ import annotations
 
 import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -57,17 +58,28 @@ def run(args) -> int:
     workers = args.workers or (None if args.scheduler else os.cpu_count() or 1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)  # warned once by load_study
-        report = run_sweep(
-            study,
-            out,
-            workers=workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            force=args.force,
-            progress=False if args.no_progress else None,
-            flush_rows=args.flush_rows,
-            batch=args.batch,
-        )
+        try:
+            report = run_sweep(
+                study,
+                out,
+                workers=workers,
+                scheduler=args.scheduler,
+                resume=args.resume,
+                force=args.force,
+                progress=False if args.no_progress else None,
+                flush_rows=args.flush_rows,
+                batch=args.batch,
+            )
+        except KeyboardInterrupt:
+            from pmplan.design.table import read_parts
+
+            done = len(set(read_parts(out, study).column("design_id").to_pylist()))
+            print(
+                f"pmplan sweep: interrupted: {done} designs kept in {out}/parts; "
+                "continue with --resume",
+                file=sys.stderr,
+            )
+            return 130
         summary = write_outputs(study, report)
     front = pareto_front(study, report.table)
     if front is not None:

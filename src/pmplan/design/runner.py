@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import logging
 import shutil
+import signal
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -119,13 +120,19 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         finally:
             client.close()
         return
-    cluster = LocalCluster(
-        n_workers=workers or 1,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=":0",  # a free port: never collides with another cluster
-        silence_logs=logging.ERROR,
-    )
+    # The worker processes ignore SIGINT (inherited): Ctrl-C interrupts this process,
+    # which keeps the finished rows and closes the cluster; workers print no tracebacks.
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(
+            n_workers=workers or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",  # a free port: never collides with another cluster
+            silence_logs=logging.ERROR,
+        )
+    finally:
+        signal.signal(signal.SIGINT, handler)
     client = Client(cluster)
     try:
         yield client

@@ -150,7 +150,8 @@ def write_outputs(study: Study, report: SweepReport) -> dict[str, Any]:
             "tasks_wall_s": report.tasks_wall_s,
             "mean_work_wall_s": float(np.nanmean(work)) if work.size else None,
         },
-        "files": ["designs.parquet", "designs.csv", "summary.json", "pareto.png", "parts/"],
+        "files": ["designs.parquet", "designs.csv", "summary.json", "parts/"]
+        + (["pareto.png", "pareto/"] if front is not None else []),
     }
     tmp = out / ".summary.json.tmp"
     write_json(tmp, summary)

@@ -89,7 +89,7 @@ def _write_front_robots(study: Study, table: pa.Table, front: ParetoFront, out: 
                 )
             )
             header = f"Design {i} of study {study.name}: " + ", ".join(
-                f"{k} = {v!r}" for k, v in zip(study.keys, values, strict=True)
+                f"{k} = {float(v)!r}" for k, v in zip(study.keys, values, strict=True)
             )
             write_robot_file(tmp / f"design_{i:06d}.toml", rd, header)
             names.append(f"pareto/design_{i:06d}.toml")

@@ -136,6 +136,13 @@ def _command_cases(work: Path) -> dict[str, list[str]]:
     )
     retime_file = work / "path.toml"
     retime_file.write_text((ROOT / "problems" / "paper_path_time_optimal.toml").read_text())
+    study_file = work / "study.toml"
+    study_file.write_text(
+        'robot = "paper"\n[parameters]\n"geometry.l1" = [0.026, 0.034]\n'
+        '[design]\nmethod = "lhs"\nsamples = 4\n[workspace]\npoints = 3\n'
+        "[figures]\ntrajectory_samples = 21\n"
+        '[pareto]\nminimize = ["traj_f_peak_N"]\nmaximize = ["w_T_mean"]\n'
+    )
     return {
         "solve": ["solve", str(solve_file), "--out", "out/solve", "--quiet"],
         "forces": ["forces", "--robot", "paper", "--samples", "51", "--out", "out/forces"],
@@ -161,6 +168,15 @@ def _command_cases(work: Path) -> dict[str, list[str]]:
         "show": ["show", "--robot", "paper", "--pose", "0.05,0.1,-0.05", "--out", "out/pose.png"],
         # after "forces" (dicts keep their order): animates its CSV, 3 frames
         "animate": ["animate", "out/forces/forces.csv", "--fps", "4", "--out", "out/motion.gif"],
+        "sweep": [
+            "sweep",
+            str(study_file),
+            "--out",
+            "out/sweep",
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
     }
 
 

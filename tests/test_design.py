@@ -294,3 +294,20 @@ def test_a_failed_solve_is_a_failed_row_with_ipopts_message(tmp_path):
     assert row["infeasible_too_fast.solve_wall_s"] > 0, "its time is still recorded"
     assert 0 < row["singularity_free_fraction"] <= 1, "the static figures are kept"
     assert np.isfinite(row["traj_f_peak_N"]), "the trajectory figures are kept"
+
+
+def test_a_trajectory_csv_gives_the_figures_of_the_same_motion(tmp_path):
+    """(49) written as a CSV (as pmplan solve writes trajectories) and named by the study
+    gives the figures of trajectory = "paper" at the same samples."""
+    from pmplan.io.csvfile import write_csv
+
+    write_csv(tmp_path / "traj.csv", paper_trajectory(51).columns())
+    paper = load_study(write(tmp_path, VALID, "paper.toml"))
+    csv = load_study(
+        write(tmp_path, VALID.replace("[figures]", '[figures]\ntrajectory = "traj.csv"'), "c.toml")
+    )
+    assert csv.trajectory == str((tmp_path / "traj.csv").resolve())
+    values = designs(paper)[1]
+    a, b = Evaluator(paper).evaluate(1, values), Evaluator(csv).evaluate(1, values)
+    for key in ("traj_f_peak_N", "traj_force_l2_N2s"):
+        np.testing.assert_allclose(b[key], a[key], rtol=1e-12, err_msg=key)

@@ -311,3 +311,17 @@ def test_a_trajectory_csv_gives_the_figures_of_the_same_motion(tmp_path):
     a, b = Evaluator(paper).evaluate(1, values), Evaluator(csv).evaluate(1, values)
     for key in ("traj_f_peak_N", "traj_force_l2_N2s"):
         np.testing.assert_allclose(b[key], a[key], rtol=1e-12, err_msg=key)
+
+
+def test_force_never_replaces_a_directory_that_is_not_a_result(tmp_path, capsys):
+    study = write(tmp_path, VALID)
+    precious = tmp_path / "home"
+    precious.mkdir()
+    (precious / "thesis.tex").write_text("years of work")
+    args = ["sweep", str(study), "--out", str(precious), "--no-progress"]
+    for extra in ([], ["--force"], ["--resume"]):
+        assert cli_main(args + extra) == 2, f"{extra}: must be refused"
+        err = capsys.readouterr().err
+        assert "refusing" in err or "exists" in err, err
+    assert (precious / "thesis.tex").read_text() == "years of work"
+    assert sorted(p.name for p in precious.iterdir()) == ["thesis.tex"], "nothing written"

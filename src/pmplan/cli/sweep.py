@@ -9,7 +9,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from pmplan.errors import ConfigError
+from pmplan.cli.common import int_at_least
 
 
 def register(sub) -> None:
@@ -19,7 +19,7 @@ def register(sub) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
-        type=int,
+        type=int_at_least(1),
         default=None,
         help="processes of a local cluster, one thread each (default: the CPUs)",
     )
@@ -31,10 +31,12 @@ def register(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue a study in --out")
     p.add_argument("--force", action="store_true", help="replace an existing output directory")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--flush-rows", type=int, default=16, help="rows per Parquet part (default 16)")
+    p.add_argument(
+        "--flush-rows", type=int_at_least(1), default=16, help="rows per Parquet part (default 16)"
+    )
     p.add_argument(
         "--batch",
-        type=int,
+        type=int_at_least(1),
         default=None,
         help="designs per task (default 1 for studies that solve problems, else 8)",
     )
@@ -48,11 +50,6 @@ def run(args) -> int:
     from pmplan.model.params import PhysicalConsistencyWarning
     from pmplan.plotting import plot_pareto, save_figure
 
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError("<command line>", "--workers", args.workers, "must be at least 1")
-    for opt, value in (("--flush-rows", args.flush_rows), ("--batch", args.batch)):
-        if value is not None and value < 1:
-            raise ConfigError("<command line>", opt, value, "must be at least 1")
     study = load_study(args.study)
     out = Path(args.out) if args.out else Path("results") / study.name
     workers = args.workers or (None if args.scheduler else os.cpu_count() or 1)

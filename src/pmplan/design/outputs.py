@@ -26,7 +26,7 @@ from pmplan.design.pareto import non_dominated
 from pmplan.design.robot_file import write_robot_file
 from pmplan.design.runner import SweepReport
 from pmplan.design.study import Study
-from pmplan.io.output import write_json
+from pmplan.io.provenance import write_summary
 
 __all__ = ["ParetoFront", "pareto_front", "write_outputs", "table_columns_dict"]
 
@@ -148,12 +148,20 @@ def write_outputs(study: Study, report: SweepReport) -> dict[str, Any]:
             "evaluated_rows": report.evaluated,
             "wall_s": report.wall_s,
             "tasks_wall_s": report.tasks_wall_s,
-            "mean_work_wall_s": float(np.nanmean(work)) if work.size else None,
+            "mean_work_wall_s": float(np.mean(work[np.isfinite(work)]))
+            if np.any(np.isfinite(work))
+            else None,
         },
         "files": ["designs.parquet", "designs.csv", "summary.json", "parts/"]
         + (["pareto.png", "pareto/"] if front is not None else []),
     }
+    inputs: dict[str, str | Path | None] = {"study": study.source, "robot": study.robot_path}
+    inputs.update(
+        {f"problem {n}": p for n, p in zip(study.problem_names, study.problems, strict=True)}
+    )
+    if study.trajectory not in (None, "paper"):
+        inputs["trajectory"] = study.trajectory
     tmp = out / ".summary.json.tmp"
-    write_json(tmp, summary)
+    write_summary(tmp, summary, inputs=inputs, extra_versions=("distributed", "pyarrow"))
     os.replace(tmp, out / "summary.json")
     return summary

@@ -33,7 +33,7 @@ from pmplan.design.evaluate import empty_row, evaluate_designs, warm_up
 from pmplan.design.study import Study
 from pmplan.design.table import PartWriter, consolidate, read_parts, write_table
 from pmplan.errors import ConfigError
-from pmplan.io.output import OutputExistsError
+from pmplan.io.output import OutputExistsError, check_output_dir
 
 __all__ = ["SweepReport", "run_sweep"]
 
@@ -75,9 +75,14 @@ class SweepReport:
 
 
 def _prepare(out: Path, study: Study, n: int, resume: bool, force: bool) -> None:
-    """Create ``out`` (or check that it holds this study's rows when resuming)."""
+    """Create ``out`` (or check that it holds this study's rows when resuming).
+
+    A directory is replaced (``force``) only if it is a sweep's (it has study.json) or
+    another pmplan result (``pmplan.io.output.check_output_dir``); OutputError otherwise.
+    """
     meta = out / META
-    if out.exists() and resume and meta.is_file():
+    ours = meta.is_file() and not meta.is_symlink()
+    if resume and ours:
         old = json.loads(meta.read_text())
         if old.get("fingerprint") != study.fingerprint:
             raise ConfigError(
@@ -88,10 +93,15 @@ def _prepare(out: Path, study: Study, n: int, resume: bool, force: bool) -> None
                 f"robot or problems changed since (now {study.fingerprint}): not resumable",
             )
         return
-    if out.exists() and not resume:
+    if out.exists() or out.is_symlink():
+        if resume and not force:
+            raise OutputExistsError(f"--out {out}: exists and is not a sweep's directory")
         if not force:
-            raise OutputExistsError(f"{out}: exists; pass --resume to continue it or --force")
+            raise OutputExistsError(f"--out {out}: exists; pass --resume to continue it or --force")
+        if not ours:
+            check_output_dir(out, force=True)  # refuses what is not a pmplan result
         shutil.rmtree(out)
+    check_output_dir(out)
     out.mkdir(parents=True, exist_ok=True)
     info = {
         "study": study.name,

@@ -27,6 +27,8 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 PEAK_BOUND_TOL = 5e-3
 #: Limits on the dense grid: at most this relative violation.
 LIMIT_TOL = 5e-3
+#: The initial guess against the quintic at 20 intervals, relative to the span.
+GUESS_TOL = 2e-3
 #: Boundary states of the dense trajectory: absolute tolerance (SI).
 BOUNDARY_TOL = 1e-7
 
@@ -290,6 +292,8 @@ def test_the_nlp_can_be_inspected_before_solving_and_starts_from_the_quintic():
         times += [(k + tau) * T / N for tau in nlp.tau[:d]]  # Radau: tau_d is the next tau_0
     times.append(T)
     ref = quintic(np.array(times), problem.start.eta, problem.end.eta, T)
-    np.testing.assert_allclose(
-        E[: len(times)], ref.eta, atol=1e-12, err_msg="the initial guess is not the quintic"
-    )
+    # The guess is the piecewise-constant-jerk motion nearest to the quintic that
+    # satisfies the collocation equations exactly (pmplan.planning.guess): O(h^3) away.
+    span = np.abs(problem.end.eta - problem.start.eta)
+    dev = float(np.max(np.abs(E[: len(times)] - ref.eta) / span))
+    assert dev < GUESS_TOL, f"the initial guess is {dev:.2e} of the span from the quintic"

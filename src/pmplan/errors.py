@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 
 class PmplanError(Exception):
@@ -46,7 +47,11 @@ class NonFiniteError(PmplanError, ArithmeticError):
 
 
 class SolveError(PmplanError, RuntimeError):
-    """An optimal-control or retiming solve failed, or its verification did not pass."""
+    """An optimal-control or retiming solve failed, or its verification did not pass.
+
+    result: the failed solve's typed result (pmplan.planning.planner.Result), if any."""
+
+    result: Any = None
 
 
 class VerificationError(SolveError):

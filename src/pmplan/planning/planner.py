@@ -14,13 +14,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from pmplan.errors import PoseError, SolveError, VerificationError
 from pmplan.motion.trajectory import Trajectory, motion_columns
+from pmplan.planning.collocation import lagrange_matrix
 from pmplan.planning.problem import Problem
 from pmplan.planning.progress import ProgressCallback
-from pmplan.planning.transcription import CollocationNLP, RawSolution, build, lagrange_matrix
+from pmplan.planning.solver import RawSolution
+from pmplan.planning.transcription import CollocationNLP, build
 
 
 @dataclass(frozen=True)
@@ -125,12 +128,14 @@ def dense_samples(nlp: CollocationNLP, raw: RawSolution, refine: int):
     L = lagrange_matrix(nlp.tau, s)  # (len(s), d+1)
     h = raw.T / N
     f_pts = raw.points["f"]
-    ts, xs, fs = [], [], []
+    ts: list[np.ndarray] = []
+    xs: list[np.ndarray] = []
+    fs: list[np.ndarray] = []
     for k in range(N):
         xs.append(raw.X[:, k, :] @ L.T)
         fs.append(f_pts[:, nlp.point_index[k]] @ L.T)
         ts.append((k + s) * h)
-    ts.append([raw.T])
+    ts.append(np.array([raw.T]))
     xs.append(raw.X_end[:, None])
     fs.append(f_pts[:, [nlp.end_index]])
     t = np.concatenate(ts)
@@ -197,7 +202,7 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
     if lim.singular_margin > 0:
         sign = np.sign(det_n[0]) or 1.0
         viol("singular_margin", lim.singular_margin - sign * det_n, lim.singular_margin)
-    worst = max(violations, key=violations.get) if violations else "none"
+    worst = max(violations, key=lambda k: violations[k]) if violations else "none"
     max_v = violations.get(worst, 0.0)
 
     peak = max(float(np.max(np.abs(f))), 1.0)
@@ -223,6 +228,15 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
     return traj, ver
 
 
+def _default_extra(problem: Problem) -> ca.Function | None:
+    """The deformation point function when the objective needs one, else None."""
+    if not any(problem.objective.get(k, 0) for k in ("deformation_l2", "deformation_peak")):
+        return None
+    from pmplan.analysis.reactions import deformation_point_function
+
+    return deformation_point_function(problem.robot, problem.compatibility)
+
+
 def solve(
     problem: Problem,
     verbose: bool = False,
@@ -238,11 +252,7 @@ def solve(
     deformation point function, if the objective needs one (by default taken from
     pmplan.analysis.reactions when it is needed).
     """
-    if extra is None and any(k.startswith("deformation") for k in problem.objective):
-        from pmplan.analysis.reactions import deformation_point_function
-
-        extra = deformation_point_function(problem.robot, problem.compatibility)
-    nlp = build(problem, extra=extra)
+    nlp = build(problem, extra=extra if extra is not None else _default_extra(problem))
     raw = nlp.solve(verbose=verbose, progress=progress)
     traj, ver = verify(nlp, raw)
     result = Result(

@@ -26,6 +26,8 @@ OBJECTIVE_TERMS = {
     "deformation_peak": "max |delta| over the trajectory (same normalization)",
     "time": "the duration [s]",
     "energy": "integral of sum_i |f_i q_i_d| dt, smoothed [J]",
+    "jerk_l2": "integral of sum_i (eta_ddd_i / jerk_ref_i)^2 dt [s], jerk_ref_i = "
+    "(eta_upper_i - eta_lower_i) / T_ref^3 (its minimizer alone: the quintic)",
 }
 
 

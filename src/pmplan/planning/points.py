@@ -1,0 +1,152 @@
+"""The model at one point of the NLP, and the scales of its outputs.
+
+``point_function``: (eta, eta_d, eta_dd) -> forces, q, q_d, margins (from ``robot.fn``);
+``chain_to_eta``: the chain state x (3n,) -> (eta, eta_d, eta_dd) (identity, or a
+path); ``chain_point_functions``: their composition P(x) with its Jacobian and the
+Hessian of mu . P, compiled once (``pmplan.planning.compiled``) and cached.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from pmplan.model.robot import Robot
+from pmplan.motion.trajectory import quintic
+from pmplan.planning.compiled import compiled
+from pmplan.planning.problem import Problem
+
+
+def point_function(robot: Robot, extra: ca.Function | None = None) -> ca.Function:
+    """The model at one point: (eta, eta_d, eta_dd) -> f (3,) [N], q (3,) [m],
+    q_d (3,) [m/s], reach_margin (3,) [-], det_n [-] (det J_q diag(1, 1/l3, 1/l3)),
+    and extra's outputs (e.g. the deformation) when given."""
+    e = ca.SX.sym("eta", 3)
+    ed = ca.SX.sym("eta_d", 3)
+    edd = ca.SX.sym("eta_dd", 3)
+    fn = robot.fn
+    f = fn.inverse_dynamics(e, ed, edd)
+    ik = fn.ik(eta=e)
+    J_q = fn.maps(e, ed)[1]
+    l3 = robot.params.geometry.l3
+    outs = [f, ik["q"], J_q @ ed, ik["reach_margin"], ik["det_Jq"] / l3**2]
+    names = ["f", "q", "q_d", "reach_margin", "det_n"]
+    if extra is not None:
+        outs += extra(e, ed, edd) if extra.n_out() > 1 else [extra(e, ed, edd)]
+        names += [extra.name_out(i) for i in range(extra.n_out())]
+    # The calls are inlined (SX); cse merges what they share (the inverse kinematics).
+    return ca.Function("model_point", [e, ed, edd], ca.cse(outs), ["eta", "eta_d", "eta_dd"], names)
+
+
+def chain_to_eta(problem: Problem, n: int) -> ca.Function:
+    """(x (3n,)) -> (eta, eta_d, eta_dd): identity without a path, the path map with one."""
+    x = ca.SX.sym("x", 3 * n)
+    if problem.path is None:
+        return ca.Function(
+            "to_eta", [x], [x[0:3], x[3:6], x[6:9]], ["x"], ["eta", "eta_d", "eta_dd"]
+        )
+    s, s_d, s_dd = x[0], x[1], x[2]
+    eta = problem.path.eta_sx(s)
+    eta_s = ca.jacobian(eta, s)
+    eta_ss = ca.jacobian(eta_s, s)
+    return ca.Function(
+        "to_eta",
+        [x],
+        [eta, eta_s * s_d, eta_s * s_dd + eta_ss * s_d**2],
+        ["x"],
+        ["eta", "eta_d", "eta_dd"],
+    )
+
+
+@dataclass
+class ChainPointFunctions:
+    """The model at one point as a function of the chain state x (3n,):
+    P: x -> y (m,), the point function's outputs stacked (rows by ``slices``);
+    JP: x -> dy/dx (m, 3n); HP: (x, mu (m,)) -> d^2(mu . y)/dx^2 (3n, 3n)."""
+
+    P: ca.Function
+    JP: ca.Function
+    HP: ca.Function
+    m: int
+    slices: dict[str, slice]
+
+
+_CHAIN_CACHE: dict[tuple[str, str, bool], ChainPointFunctions] = {}
+
+
+def chain_point_functions(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFunctions:
+    """P, JP, HP of ``pf o to_eta``, compiled (pmplan.planning.compiled), cached per pair."""
+    key = (pf.serialize(), to_eta.serialize(), bool(os.environ.get("PMPLAN_NO_COMPILE")))
+    if key in _CHAIN_CACHE:
+        return _CHAIN_CACHE[key]
+    x = ca.SX.sym("x", nx)
+    res = pf(*to_eta(x))
+    outs: list[Any] = list(res) if isinstance(res, list | tuple) else [res]
+    slices, k = {}, 0
+    for i, o in enumerate(outs):
+        slices[pf.name_out(i)] = slice(k, k + o.numel())
+        k += o.numel()
+    y = ca.vertcat(*outs)
+    mu = ca.SX.sym("mu", k)
+    P = ca.Function("pm_point", [x], [ca.cse(y)])
+    JP = ca.Function("pm_point_jac", [x], [ca.cse(ca.densify(ca.jacobian(y, x)))])
+    HP = ca.Function(
+        "pm_point_hess", [x, mu], [ca.cse(ca.densify(ca.hessian(ca.dot(mu, y), x)[0]))]
+    )
+    P, JP, HP = compiled([P, JP, HP], tag="pm_point")
+    out = ChainPointFunctions(P, JP, HP, k, slices)
+    _CHAIN_CACHE[key] = out
+    return out
+
+
+def output_scales(pf: ca.Function, problem: Problem, T_ref: float) -> np.ndarray:
+    """Scale (m,) of each stacked output of the point function (SI units of each row)."""
+    l3 = problem.robot.params.geometry.l3
+    per = {"f": force_ref(problem), "q": l3, "q_d": l3 / T_ref}
+    rows: list[float] = []
+    for i in range(pf.n_out()):
+        rows += [per.get(pf.name_out(i), 1.0)] * pf.size1_out(i)
+    return np.asarray(rows, float)
+
+
+def start_state(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(eta, eta_d, eta_dd) at the start, (3,) each."""
+    if problem.path is None:
+        return problem.start.eta, problem.start.eta_d, problem.start.eta_dd
+    return problem.path.eta(np.array([0.0]))[0], np.zeros(3), np.zeros(3)
+
+
+def quintic_outputs(problem: Problem, fn: ca.Function) -> np.ndarray:
+    """fn's first output (101, k) on the quintic between the boundary states (101 times)."""
+    T = reference_duration(problem)
+    if problem.path is None:
+        tr = quintic(np.linspace(0, T, 101), problem.start.eta, problem.end.eta, T)
+        eta, eta_d, eta_dd = tr.eta, tr.eta_d, tr.eta_dd
+    else:
+        tr = quintic(np.linspace(0, T, 101), [0.0], [1.0], T)
+        s, sd, sdd = tr.eta[:, 0], tr.eta_d[:, 0], tr.eta_dd[:, 0]
+        eta, es, ess = problem.path.eta(s), problem.path.eta_s(s), problem.path.eta_ss(s)
+        eta_d = es * sd[:, None]
+        eta_dd = es * sdd[:, None] + ess * (sd**2)[:, None]
+    return np.asarray(fn(eta.T, eta_d.T, eta_dd.T)[0]).T
+
+
+def reference_duration(problem: Problem) -> float:
+    """T_ref [s]: the fixed duration, or the guess of a free one."""
+    h = problem.horizon
+    return float(h.guess if h.free or h.duration is None else h.duration)
+
+
+def force_ref(problem: Problem) -> float:
+    """A force scale [N]: the static force at the start pose, at least 1 N."""
+    f = problem.robot.static_forces(start_state(problem)[0])
+    return max(float(np.max(np.abs(f))), 1.0)
+
+
+def det_sign(problem: Problem) -> float:
+    """The sign of det(J_q) at the start pose, kept along the trajectory."""
+    return float(np.sign(problem.robot.inverse_kinematics(start_state(problem)[0]).det_Jq))

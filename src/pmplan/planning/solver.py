@@ -1,0 +1,148 @@
+"""The solver call: IPOPT's options (one place), its derivatives, the raw solution.
+
+The lifted equalities Y - P(Xp) / y_scale = 0 (the last constraint block) get their
+Jacobian and Hessian from the compiled per-point JP and HP; everything else from
+CasADi's own derivatives of expressions simple in (X, Y).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from pmplan.planning.layout import Block
+from pmplan.planning.points import ChainPointFunctions
+from pmplan.planning.solver_options import IPOPT_DEFAULTS as IPOPT_DEFAULTS
+from pmplan.planning.solver_options import effective_ipopt_options
+
+
+@dataclass
+class RawSolution:
+    """What the solver returned, unscaled. X: (n_x, N, d+1) states; X_end (n_x,);
+    U: (n_u, N) jerks; T [s]; points: the model's outputs at the NLP's points;
+    w, lam_x (n_variables,), lam_g (n_constraints,): the scaled primal and dual
+    solution (for warm starts)."""
+
+    success: bool
+    status: str
+    iterations: int
+    objective: float
+    T: float
+    X: np.ndarray
+    X_end: np.ndarray
+    U: np.ndarray
+    points: dict[str, np.ndarray]
+    terms: dict[str, float]
+    solve_time: float
+    stats: dict[str, Any] = field(default_factory=dict)
+    w: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lam_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def ipopt_options(
+    user: dict[str, Any], derivatives: dict[str, ca.Function], verbose: bool, warm: bool
+) -> dict[str, Any]:
+    """nlpsol's options: pmplan's IPOPT defaults and the user's
+    (``solver_options.effective_ipopt_options``: the one place of the defaults), the
+    warm-start settings when warm (start from given multipliers too, unless the user set
+    them), then the derivatives."""
+    opts: dict[str, Any] = {"print_time": False, "calc_lam_p": False}
+    warm_opts = (
+        dict(
+            warm_start_init_point="yes",
+            warm_start_bound_push=1e-9,
+            warm_start_mult_bound_push=1e-9,
+            mu_init=1e-6,
+        )  # fmt: skip
+        if warm
+        else {}
+    )
+    base = effective_ipopt_options({**warm_opts, **user}, verbose)
+    opts.update({f"ipopt.{k}": v for k, v in base.items()})
+    opts.update(derivatives)
+    return opts
+
+
+def lifted_derivatives(
+    nlp: dict[str, ca.MX],
+    g_other: ca.MX,
+    chain: ChainPointFunctions,
+    Xp: ca.MX,
+    y_block: Block,
+    y_scale: np.ndarray,
+) -> dict[str, ca.Function]:
+    """jac_g and hess_lag for nlpsol. g_other: the constraints before the lifted block
+    (the rows of g after them are Y - P(Xp) / y_scale, Y: ``y_block`` of w)."""
+    w, g = nlp["x"], nlp["g"]
+    n_other = g_other.numel()
+    nx, n_pts = Xp.shape
+    p = ca.MX.sym("p", 0)
+    A = ca.Function("A", [w], [ca.jacobian(ca.vec(Xp), w)])(ca.DM.zeros(w.shape))  # const
+    A = ca.sparsify(ca.DM(A))
+    inv_ys = ca.DM(np.tile(1.0 / y_scale, n_pts))
+    Xw = ca.reshape(ca.mtimes(A, w), nx, n_pts)
+    nw, m = w.numel(), chain.m
+    rows = list(range(m * n_pts))
+    cols = list(range(y_block.start, y_block.start + m * n_pts))
+    S_Y = ca.DM(ca.Sparsity.triplet(m * n_pts, nw, rows, cols), 1.0)  # d(vec Y)/dw
+    JPm = chain.JP.map(n_pts)(Xw)  # (m, nx n_pts)
+    BJ = ca.diagcat(*ca.horzsplit(JPm, nx))
+    J_lift = S_Y - ca.mtimes(ca.diag(inv_ys), ca.mtimes(BJ, A))
+    J_other = ca.jacobian(g_other, w)
+    jac_g = ca.Function("nlp_jac_g", [w, p], [g, ca.vertcat(J_other, J_lift)],
+                        ["x", "p"], ["g", "jac_g_x"])  # fmt: skip
+
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", g.numel())
+    L = lam_f * nlp["f"] + ca.dot(lam_g[:n_other], g_other)
+    H_other = ca.hessian(L, w)[0]
+    mu = -ca.reshape(lam_g[n_other:], m, n_pts) * ca.repmat(ca.DM(1.0 / y_scale), 1, n_pts)
+    HPm = chain.HP.map(n_pts)(Xw, mu)  # (nx, nx n_pts)
+    BH = ca.diagcat(*ca.horzsplit(HPm, nx))
+    H = H_other + ca.mtimes(A.T, ca.mtimes(BH, A))
+    hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [ca.triu(H)],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])  # fmt: skip
+    return {"jac_g": jac_g, "hess_lag": hess}
+
+
+@dataclass(frozen=True)
+class SolverOutput:
+    """One nlpsol run: x (n,), lam_x (n,), lam_g (m,), f, stats, wall time [s]."""
+
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    f: float
+    stats: dict[str, Any]
+    elapsed: float
+
+
+def run_ipopt(
+    nlp: dict[str, ca.MX],
+    opts: dict[str, Any],
+    bounds: dict[str, np.ndarray],
+    x0: np.ndarray,
+    lam_x0: np.ndarray | None = None,
+    lam_g0: np.ndarray | None = None,
+) -> SolverOutput:
+    """Create the IPOPT solver and run it once; bounds: lbx, ubx, lbg, ubg."""
+    solver = ca.nlpsol("pmplan_ocp", "ipopt", nlp, opts)
+    args: dict[str, Any] = dict(x0=x0, **bounds)
+    if lam_x0 is not None and lam_g0 is not None:
+        args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+    t0 = time.perf_counter()
+    sol = solver(**args)
+    elapsed = time.perf_counter() - t0
+    return SolverOutput(
+        np.asarray(sol["x"]).ravel(),
+        np.asarray(sol["lam_x"]).ravel(),
+        np.asarray(sol["lam_g"]).ravel(),
+        float(sol["f"]),
+        dict(solver.stats()),
+        elapsed,
+    )

@@ -25,6 +25,10 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 #: The min-peak solution must come within this fraction of the static bound.
 PEAK_BOUND_TOL = 5e-3
+#: The default min-force solution lies at least this fraction below the quintic's integral.
+MIN_FORCE_GAIN = 0.02
+#: Force-minimizing problems: objective change between 20 and 50 intervals (relative).
+MESH_TOL = 5e-3
 #: Limits on the dense grid: at most this relative violation.
 LIMIT_TOL = 5e-3
 #: The initial guess against the quintic at 20 intervals, relative to the span.
@@ -96,16 +100,53 @@ def test_min_peak_force_reaches_the_static_bound():
     check_limits_and_boundaries(problem, result)
 
 
-def test_min_force_beats_the_paper_quintic():
-    problem, result = solved("paper_min_force")
+def _quintic_forces(problem) -> tuple[np.ndarray, np.ndarray]:
+    """(f (2001, 3) [N], t (2001,) [s]): the paper's quintic (49) through the problem's robot."""
     tr = paper_trajectory(2001)
-    f = problem.robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd)
-    quintic_l2 = float(np.trapezoid(np.sum(f**2, axis=1), tr.t))
+    return problem.robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd), tr.t
+
+
+def test_min_force_beats_the_paper_quintic():
+    """The default problem: less integral of f^T f than the quintic, within its envelope
+    (peak jerk, and a peak force not above the quintic's)."""
+    problem, result = solved("paper_min_force")
+    f, t = _quintic_forces(problem)
+    quintic_l2 = float(np.trapezoid(np.sum(f**2, axis=1), t))
+    quintic_peak = float(np.max(np.abs(f)))
     print(f"integral f^T f dt: quintic (49) {quintic_l2:.1f}, optimum {result.force_l2:.1f} N^2 s")
-    assert result.force_l2 < 0.8 * quintic_l2, (
-        f"optimum {result.force_l2:.1f} not well below the quintic's {quintic_l2:.1f} N^2 s"
+    assert result.force_l2 < (1 - MIN_FORCE_GAIN) * quintic_l2, (
+        f"optimum {result.force_l2:.1f} not below the quintic's {quintic_l2:.1f} N^2 s"
     )
+    peak = float(np.max(result.peak_forces))
+    assert peak <= quintic_peak, f"peak {peak:.2f} N above the quintic's {quintic_peak:.2f} N"
     check_limits_and_boundaries(problem, result)
+
+
+def _unregularized(problem):
+    """The problem without its jerk and force limits (ill-posed for force_l2)."""
+    return dataclasses.replace(
+        problem, limits=dataclasses.replace(problem.limits, eta_ddd_max=None, f_max=None)
+    )
+
+
+def _at(problem, intervals: int):
+    tr = dataclasses.replace(problem.transcription, intervals=intervals)
+    return dataclasses.replace(problem, transcription=tr)
+
+
+@pytest.mark.parametrize(
+    "name", ["paper_min_force", "physical_min_force", "paper_min_force_jerk_limited"]
+)
+def test_force_minimizing_problems_converge_with_the_mesh(name):
+    problem = load_problem(PROBLEMS / f"{name}.toml")
+    coarse, fine = (pmplan.solve(_at(problem, n)) for n in (20, 50))
+    change = abs(coarse.objective - fine.objective) / abs(fine.objective)
+    print(f"{name}: objective {coarse.objective:.6f} / {fine.objective:.6f} at 20 / 50 intervals")
+    assert change < MESH_TOL, (
+        f"{name}: objective moves {change:.2%} between 20 and 50 intervals "
+        f"({coarse.terms} / {fine.terms})"
+    )
+    check_limits_and_boundaries(problem, fine)
 
 
 def test_min_time_holds_force_limit_and_is_bang_bang():
@@ -185,7 +226,8 @@ def test_min_peak_deformation_lowers_the_peak():
 def test_jerk_limited_min_force_is_well_posed():
     """With the jerk bounded the optimum converges fast, and lies between the unbounded
     optimum on the same grid (fewer constraints: a lower bound) and the quintic."""
-    problem, unbounded = solved("paper_min_force")
+    problem = _unregularized(load_problem(PROBLEMS / "paper_min_force.toml"))
+    unbounded = pmplan.solve(problem)
     limited = load_problem(PROBLEMS / "paper_min_force_jerk_limited.toml")
     values = []
     for n in (20, 50):
@@ -207,8 +249,9 @@ def test_jerk_limited_min_force_is_well_posed():
 
 def test_objective_converges_with_refinement():
     """Halving the interval length roughly halves the change of the objective (first
-    order: the optimum starts with a boundary layer in the jerk, resolved by the grid)."""
-    problem = load_problem(PROBLEMS / "paper_min_force.toml")
+    order: the optimum starts with a boundary layer in the jerk, resolved by the grid)
+    for the force-minimizing problem without its jerk and force limits."""
+    problem = _unregularized(load_problem(PROBLEMS / "paper_min_force.toml"))
     values = []
     for n in (10, 20, 40):
         tr = dataclasses.replace(problem.transcription, intervals=n)

@@ -38,6 +38,12 @@ def register(sub: SubParsers) -> None:
         default=PROGRESS_EVERY,
         help=f"iterations between progress lines (default {PROGRESS_EVERY})",
     )
+    p.add_argument(
+        "--warm-start",
+        default=None,
+        metavar="DIR",
+        help="start from a previous result directory (or trajectory CSV) instead of the quintic",
+    )
     p.set_defaults(func=run)
 
 
@@ -84,7 +90,9 @@ def _run(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     out = check_output_dir(args.out if args.out else Path("results") / problem.name, args.force)
     progress = None if (args.quiet or args.verbose) else ProgressPrinter(every=args.every)
-    result = solve(problem, verbose=args.verbose, progress=progress)
+    result = solve(
+        problem, verbose=args.verbose, progress=progress, initial_guess=args.warm_start
+    )
     write_result(result, problem, out, args.force, verbose=args.verbose)
     if args.quiet:
         return 0

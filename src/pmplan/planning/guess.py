@@ -133,19 +133,31 @@ def chain_guess(
     nearest to the quintic (least-squares change of the quintic's mean jerks) that
     reaches the end state exactly, sampled at (interval k, tau_j). The jerks are
     clipped to the jerk limit (then the end state may be missed)."""
-    N = problem.transcription.intervals
-    h = T / N
     x_start, x_final = boundary_states(problem)
-    p0, p1 = (x_start[:n], x_final[:n])
-    tr = quintic(np.arange(N + 1) * h, p0, p1, T) if problem.path is None else None
-    acc = tr.eta_dd if tr is not None else quintic(np.arange(N + 1) * h, [0.0], [1.0], T).eta_dd
+    N = problem.transcription.intervals
+    return chain_motion(x_start, x_final, T, N, tau, jerk_limit(problem, n))
+
+
+def chain_motion(
+    x_start: np.ndarray,
+    x_final: np.ndarray,
+    T: float,
+    N: int,
+    tau: np.ndarray,
+    u_max: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``chain_guess`` between any chain states x_start, x_final (3n,) [SI]: the
+    quintic between their positions gives the reference jerks; u_max (n,) clips them.
+    The chain dynamics are linear: the sum of two such motions is one too."""
+    n = x_start.size // 3
+    h = T / N
+    acc = quintic(np.arange(N + 1) * h, x_start[:n], x_final[:n], T).eta_dd
     u_q = (np.diff(acc, axis=0) / h).T  # (n, N) the quintic's mean jerk per interval
     A, B = _chain_step(h)
     G = np.column_stack([np.linalg.matrix_power(A, N - 1 - k) @ B for k in range(N)])  # (3, N)
     AN = np.linalg.matrix_power(A, N)
     U = np.zeros((n, N))
     X = np.zeros((3 * n, N, len(tau)))
-    u_max = jerk_limit(problem, n)
     s = tau * h
     for i in range(n):
         rows = [i, n + i, 2 * n + i]

@@ -66,7 +66,7 @@ def objective_terms(problem: Problem, cons: Constraints, c: TermContext) -> dict
         terms["force_peak"] = c.peak * c.f_ref
     if obj.get("time", 0):
         terms["time"] = c.T
-    if obj.get("jerk_l2", 0) and c.U is not None and c.jerk_ref is not None:
+    if obj.get("jerk_l2", 0) and c.U is not None and c.hk is not None and c.jerk_ref is not None:
         # exact for the piecewise-constant jerk: sum_k h_k |u_k / jerk_ref|^2
         terms["jerk_l2"] = ca.dot(c.hk, ca.sum1((ca.DM(1.0 / c.jerk_ref) * c.U) ** 2).T)
     if "delta" in c.pts:

@@ -11,7 +11,9 @@ a success, or whose verification exceeds its tolerance, raises SolveError
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -19,6 +21,7 @@ import numpy as np
 
 from pmplan.errors import PoseError, SolveError, VerificationError
 from pmplan.motion.trajectory import Trajectory, motion_columns
+from pmplan.planning import warmstart
 from pmplan.planning.collocation import lagrange_matrix
 from pmplan.planning.problem import Problem
 from pmplan.planning.progress import ProgressCallback
@@ -50,7 +53,8 @@ class Verification:
 class Result:
     """A solved (or failed) problem. Units SI; trajectory on the dense grid with the
     columns of ``pmplan solve`` (trajectory.extra holds x, y, q*, q*_d, f*, and the
-    deformation deflection1, deflection2 [m], twist1, twist2 [rad])."""
+    deformation deflection1, deflection2 [m], twist1, twist2 [rad]); robot: the robot
+    file it was planned for; raw: the NLP's own solution (for warm starts)."""
 
     name: str
     success: bool
@@ -67,6 +71,7 @@ class Result:
     n_constraints: int
     compatibility: str = "energy"
     raw: RawSolution | None = None
+    robot: str = ""
 
     @property
     def f(self) -> np.ndarray:
@@ -228,6 +233,10 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
     return traj, ver
 
 
+#: What ``solve`` accepts as a warm start (see pmplan.planning.warmstart).
+InitialGuess = Result | warmstart.WarmStart | Trajectory | str | Path | None
+
+
 def _default_extra(problem: Problem) -> ca.Function | None:
     """The deformation point function when the objective needs one, else None."""
     if not any(problem.objective.get(k, 0) for k in ("deformation_l2", "deformation_peak")):
@@ -241,19 +250,74 @@ def solve(
     problem: Problem,
     verbose: bool = False,
     raise_on_failure: bool = True,
-    extra=None,
+    extra: ca.Function | None = None,
+    initial_guess: InitialGuess = None,
     progress: ProgressCallback | None = None,
 ) -> Result:
     """Build, solve and verify. Raises SolveError (IPOPT failed) or VerificationError
     (a limit or tolerance exceeded on the dense grid) unless raise_on_failure is False.
 
-    verbose: print IPOPT's log; progress: called with an IterationInfo after every IPOPT
-    iteration (e.g. ``pmplan.planning.progress.ProgressPrinter()``); extra: the
-    deformation point function, if the objective needs one (by default taken from
-    pmplan.analysis.reactions when it is needed).
+    verbose: print IPOPT's log; progress: called with an IterationInfo after every
+    iteration (e.g. ``pmplan.planning.progress.ProgressPrinter()``); extra: the deformation
+    point function, if the objective needs one (by default taken from
+    pmplan.analysis.reactions when it is needed); initial_guess: a previous Result, a result directory or trajectory CSV, a Trajectory,
+    or None (then problem.initial_guess, or the built guess): see pmplan.planning.warmstart.
+    With transcription.continuation, each coarser level is solved first and warm-starts
+    the next (a failed level is an error); times and iterations are summed over levels.
     """
-    nlp = build(problem, extra=extra if extra is not None else _default_extra(problem))
-    raw = nlp.solve(verbose=verbose, progress=progress)
+    extra = extra if extra is not None else _default_extra(problem)
+    ws = _warm_start(problem, initial_guess)
+    opt = problem.transcription
+    spent = (0.0, 0.0, 0)
+    for n in opt.continuation:
+        level = dataclasses.replace(opt, intervals=n, continuation=())
+        coarse = dataclasses.replace(problem, transcription=level)
+        r = _solve_once(coarse, extra, ws, verbose, True, progress)
+        spent = (spent[0] + r.build_time, spent[1] + r.solve_time, spent[2] + r.iterations)
+        ws = warmstart.from_result(r)
+    final = dataclasses.replace(problem, transcription=dataclasses.replace(opt, continuation=()))
+    result = _solve_once(final, extra, ws, verbose, raise_on_failure, progress)
+    result.build_time += spent[0]
+    result.solve_time += spent[1]
+    result.iterations += spent[2]
+    return result
+
+
+def _warm_start(problem: Problem, guess: InitialGuess) -> warmstart.WarmStart | None:
+    """The WarmStart of ``guess`` (or of problem.initial_guess), checked against problem."""
+    key = "initial_guess"
+    if guess is None and problem.initial_guess is not None:
+        guess, key = problem.initial_guess, f"{problem.source}: initial_guess.result"
+    if guess is None:
+        return None
+    if isinstance(guess, Result):
+        ws = warmstart.from_result(guess)
+    elif isinstance(guess, Trajectory):
+        ws = warmstart.WarmStart(guess, "<trajectory>")
+    elif isinstance(guess, warmstart.WarmStart):
+        ws = guess
+    else:
+        ws = warmstart.from_path(guess, key)
+    warmstart.check_compatible(ws, problem, key)
+    return ws
+
+
+def _solve_once(
+    problem: Problem,
+    extra: ca.Function | None,
+    ws: warmstart.WarmStart | None,
+    verbose: bool,
+    raise_on_failure: bool,
+    progress: ProgressCallback | None = None,
+) -> Result:
+    """One build, solve (from ws if given) and verification."""
+    refs = ws.raw.term_refs if ws is not None and ws.raw is not None else None
+    nlp = build(problem, extra=extra, term_refs=refs)
+    if ws is None:
+        raw = nlp.solve(verbose=verbose, progress=progress)
+    else:
+        x0, lam_x0, lam_g0 = warmstart.start_point(nlp, ws)
+        raw = nlp.solve(verbose, x0, lam_x0, lam_g0, progress)
     traj, ver = verify(nlp, raw)
     result = Result(
         name=problem.name,
@@ -271,6 +335,7 @@ def solve(
         n_constraints=nlp.n_constraints,
         compatibility=problem.compatibility,
         raw=raw,
+        robot=str(problem.robot.params.source),
     )
     if raise_on_failure and not raw.success:
         exc = SolveError(

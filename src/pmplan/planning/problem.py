@@ -88,13 +88,16 @@ class Limits:
 class TranscriptionOptions:
     """intervals: number of collocation intervals; degree: collocation points per
     interval; scheme: 'radau' or 'legendre'; check_midpoints: enforce the force and
-    speed limits also halfway between collocation points; ipopt: options for IPOPT."""
+    speed limits also halfway between collocation points; ipopt: options for IPOPT;
+    continuation: coarser interval counts solved first, each level warm-starting the
+    next (mesh continuation; empty: solve at ``intervals`` directly)."""
 
     intervals: int = 50
     degree: int = 3
     scheme: str = "radau"
     check_midpoints: bool = False
     ipopt: dict[str, Any] = field(default_factory=dict)
+    continuation: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -117,7 +120,9 @@ class Problem:
     force_weights (3,): the diagonal of W in force_l2; path: an optional geometric
     path (pmplan.motion.path.GeometricPath) that eta must follow, eta = path(s);
     compatibility: how the deformation objectives settle the over-constraint
-    ("energy", regular everywhere, or "paper", eqs. 42-43; see pmplan.analysis.reactions).
+    ("energy", regular everywhere, or "paper", eqs. 42-43; see pmplan.analysis.reactions);
+    initial_guess: a result directory or trajectory CSV to warm-start from (None: the
+    quintic; see pmplan.planning.warmstart).
     Validated on construction (``pmplan.planning.validate``): a bad value raises ConfigError.
     """
 
@@ -135,6 +140,7 @@ class Problem:
     compatibility: str = "energy"
     name: str = "problem"
     source: str = "<memory>"
+    initial_guess: str | None = None
 
     def __post_init__(self) -> None:
         """Validate on construction (also after dataclasses.replace): ConfigError naming

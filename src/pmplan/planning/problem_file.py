@@ -32,7 +32,7 @@ from pmplan.planning.problem import (
 from pmplan.planning.validate import MIN_INTERVALS, check_trajectory_poses
 
 _TOP = {"robot", "name", "description", "horizon", "start", "end", "objective", "limits",
-        "transcription", "ipopt", "verify", "path"}  # fmt: skip
+        "transcription", "ipopt", "verify", "path", "initial_guess"}  # fmt: skip
 _SECTIONS = {
     "horizon": {"duration", "lower", "upper", "guess"},
     "start": {"eta", "eta_d", "eta_dd"},
@@ -53,6 +53,7 @@ _SECTIONS = {
     "transcription": {"intervals", "degree", "scheme", "check_midpoints"},
     "verify": {"refine", "limit_tol", "force_tol"},
     "path": {"waypoints", "trajectory", "gridpoints"},
+    "initial_guess": {"result"},
 }
 
 
@@ -156,6 +157,7 @@ def load_problem(path: str | Path) -> Problem:
         gridpoints=gridpoints,
         name=name,
         source=str(path),
+        initial_guess=_initial_guess(rd, rd.table(data, "initial_guess"), path),
     )
 
 
@@ -261,15 +263,38 @@ def _transcription(rd: _Reader, t: dict, ipopt: Any) -> TranscriptionOptions:
     mid = t.get("check_midpoints", False)
     if not isinstance(mid, bool):
         rd.fail("transcription.check_midpoints", mid, "expected true or false")
+    levels = _intervals(rd, t.get("intervals", 50))
     return TranscriptionOptions(
         check_midpoints=mid,
-        intervals=rd.integer(
-            "transcription.intervals", t.get("intervals", 50), MIN_INTERVALS, 2000
-        ),
+        intervals=levels[-1],
+        continuation=tuple(levels[:-1]),
         degree=rd.integer("transcription.degree", t.get("degree", 3), 1, 9),
         scheme=scheme,
         ipopt=dict(ipopt),
     )
+
+
+def _intervals(rd: _Reader, value: Any) -> list[int]:
+    """transcription.intervals: a number, or increasing numbers (mesh continuation)."""
+    key = "transcription.intervals"
+    if not isinstance(value, list):
+        return [rd.integer(key, value, MIN_INTERVALS, 2000)]
+    levels = [rd.integer(key, v, MIN_INTERVALS, 2000) for v in value]
+    if not levels or any(b <= a for a, b in zip(levels, levels[1:], strict=False)):
+        rd.fail(key, value, "expected a number or a list of increasing numbers")
+    return levels
+
+
+def _initial_guess(rd: _Reader, t: dict, problem_path: Path) -> str | None:
+    """initial_guess.result: a result directory or trajectory CSV, relative to the file."""
+    if "result" not in t:
+        return None
+    if not isinstance(t["result"], str):
+        rd.fail("initial_guess.result", t["result"], "expected a directory or file name")
+    found = (problem_path.parent / t["result"]).resolve()
+    if not found.exists():
+        rd.fail("initial_guess.result", t["result"], f"no such result directory or file ({found})")
+    return str(found)
 
 
 def _verify(rd: _Reader, t: dict) -> VerifyOptions:

@@ -25,7 +25,8 @@ class RawSolution:
     """What the solver returned, unscaled. X: (n_x, N, d+1) states; X_end (n_x,);
     U: (n_u, N) jerks; T [s]; points: the model's outputs at the NLP's points;
     w, lam_x (n_variables,), lam_g (n_constraints,): the scaled primal and dual
-    solution (for warm starts)."""
+    solution, signature: the NLP's layout, term_refs: its objective's normalization
+    (for warm starts)."""
 
     success: bool
     status: str
@@ -42,6 +43,8 @@ class RawSolution:
     w: np.ndarray = field(default_factory=lambda: np.zeros(0))
     lam_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
     lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    signature: tuple[Any, ...] = ()
+    term_refs: dict[str, float] = field(default_factory=dict)
 
 
 def ipopt_options(

@@ -157,6 +157,17 @@ class CollocationNLP:
             w=np.asarray(w, float).copy(),
             lam_x=np.asarray(lam_x, float).copy(),
             lam_g=np.asarray(lam_g, float).copy(),
+            signature=self.signature(),
+            term_refs=dict(self.term_refs),
+        )
+
+    def signature(self) -> tuple[Any, ...]:
+        """What must agree for a primal-dual warm start: the blocks of w and g (names,
+        shapes) and the collocation scheme."""
+        return (
+            tuple((b.name, b.rows, b.cols) for b in self.layout),
+            tuple((b.name, b.rows, b.cols) for b in self.constraints),
+            self.problem.transcription.scheme,
         )
 
 
@@ -204,11 +215,17 @@ def _setup(problem: Problem, extra: ca.Function | None) -> dict[str, Any]:
                 sc=sc, compat0=compat0)  # fmt: skip
 
 
-def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
+def build(
+    problem: Problem,
+    extra: ca.Function | None = None,
+    term_refs: dict[str, float] | None = None,
+) -> CollocationNLP:
     """Transcribe ``problem`` into a scaled NLP (no solve).
 
     extra: an optional point Function (eta, eta_d, eta_dd) -> (delta, ...) for the
-    deformation objectives (its first output is used).
+    deformation objectives (its first output is used); term_refs: the objective terms'
+    normalization (default: their values on the initial guess; a warm start passes the
+    previous NLP's, so that its multipliers keep their scale).
     """
     t_start = time.perf_counter()
     s = _setup(problem, extra)
@@ -249,7 +266,7 @@ def build(problem: Problem, extra: ca.Function | None = None) -> CollocationNLP:
     lbx, ubx = gs.fill_bounds(lay, problem, sc)
     term_vec = ca.vertcat(*terms.values()) if terms else ca.MX.zeros(0)
     values0 = np.asarray(ca.Function("terms", [w], [term_vec])(x0)).ravel()
-    fixed_refs = {"force_peak": sc.f_ref, "deformation_peak": sc.dref}
+    fixed_refs = {"force_peak": sc.f_ref, "deformation_peak": sc.dref, **(term_refs or {})}
     J, term_refs = normalized_objective(problem, terms, values0, fixed_refs)
     point_names = ["E", "Ed", "Edd", *pts]
     unpack = ca.Function("unpack", [w], [T, Xb, X_end, U, E, Ed, Edd, *pts.values(), term_vec],

@@ -1,15 +1,23 @@
-"""Planner speed: build time, solve time, iterations and peak memory per shipped problem.
+"""Planner speed: solves, per-iteration cost, warm re-solves, receding horizon, options.
 
-Each problem runs at 50 intervals of degree 3 (override with --intervals/--degree) in
-its own subprocess (so that peak memory is its own), --repeat times; medians printed.
-For comparison, the issue quotes a hand-rolled CasADi planner (virtual-power forces,
-quasi-Newton) on this machine: about 5 s (min peak), 38 s / 671 iterations (force_l2)
-and 130 s / 525 iterations (minimum time).
+Every figure is a median over --repeat runs, each in a fresh interpreter (its own peak
+memory, no shared caches but the compiled-code cache on disk). CPU times (process time)
+are printed beside wall times: on a shared machine the wall time includes waiting.
+"solver ms/it" is IPOPT's own time per iteration: the CPU time of the solve minus the
+CPU time of the function evaluations (CasADi's t_proc_nlp_* statistics), over the
+iterations; "eval ms/it" the evaluations.
 
-    .venv/bin/python benchmarks/bench_planner.py [--repeat 1] [--intervals 50] [--compare-vm]
+    .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
+        [--before /path/to/old/src] [--only NAME ...] [--sections solve,warm,rh,mumps,cflags]
+(degree 3, as shipped).
 
---compare-vm also runs each problem with PMPLAN_NO_COMPILE=1 (the same NLP, with the
-per-point derivatives evaluated in CasADi's virtual machine) and prints the ratio.
+Sections: solve (every shipped problem; with --before, the same with that source tree
+side by side and the ratio), warm (re-solve after a 2 mm / 1 deg change of the end pose,
+from the previous Result: primal and dual), rh (receding horizon: re-plan every 10 ms
+along a solved paper_min_force_jerk_limited trajectory, 20 intervals over the remaining
+motion, start state disturbed, each warm-started from the last), mumps (IPOPT's MUMPS
+options on paper_min_peak_force), cflags (the compiled derivatives at -O0/-O1/-O2:
+compile time with an empty cache, solve time).
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,64 +40,210 @@ PROBLEMS = [
     "paper_min_time",
     "physical_min_force",
 ]
-REFERENCE_S = {"paper_min_peak_force": 5.0, "paper_min_force": 38.0, "paper_min_time": 130.0}
 
-CHILD = r"""
+COMMON = r"""
 import dataclasses, json, resource, sys, time, warnings
 warnings.simplefilter("ignore")
+import numpy as np
 import pmplan
-from pmplan.planning.transcription import build
-problem = pmplan.load_problem(sys.argv[1])
-tr = dataclasses.replace(problem.transcription, intervals=int(sys.argv[2]), degree=int(sys.argv[3]))
-problem = dataclasses.replace(problem, transcription=tr)
-r = pmplan.solve(problem, raise_on_failure=False)
-print(json.dumps({"build": r.build_time, "solve": r.solve_time, "iterations": r.iterations,
-                  "status": r.status, "verified": r.verification.passed,
-                  "objective": r.objective, "maxrss_MB": resource.getrusage(
-                      resource.RUSAGE_SELF).ru_maxrss / 1024}))
+
+def load(name, n, ipopt=None):
+    p = pmplan.load_problem(ROOT + "/problems/" + name + ".toml")
+    tr = dataclasses.replace(p.transcription, intervals=n)
+    if hasattr(tr, "continuation"):
+        tr = dataclasses.replace(tr, continuation=())
+    if ipopt:
+        tr = dataclasses.replace(tr, ipopt={**tr.ipopt, **ipopt})
+    return dataclasses.replace(p, transcription=tr)
+
+def run(problem, **kw):
+    c0 = time.process_time()
+    r = pmplan.solve(problem, raise_on_failure=False, **kw)
+    cpu = time.process_time() - c0
+    st = r.raw.stats if r.raw is not None else {}
+    ev = sum(v for k, v in st.items() if k.startswith("t_proc_nlp"))
+    it = max(r.iterations, 1)
+    solver_cpu = st.get("t_proc_solve", float("nan"))  # older trees do not measure it
+    return {"build": r.build_time, "solve": r.solve_time, "iterations": r.iterations,
+            "cpu": cpu, "solver_ms_it": 1e3 * (solver_cpu - ev) / it,
+            "eval_ms_it": 1e3 * ev / it, "ok": bool(r.success), "status": r.status,
+            "terms": r.terms,
+            "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 """
 
+SOLVE = (
+    COMMON
+    + r"""
+name, n = sys.argv[1], int(sys.argv[2])
+ipopt = json.loads(sys.argv[3]) if len(sys.argv) > 3 else None
+print(json.dumps(run(load(name, n, ipopt))))
+"""
+)
 
-def _run(name: str, args, vm: bool) -> dict:
-    """One solve in a fresh interpreter; vm: PMPLAN_NO_COMPILE=1 (derivatives in the VM)."""
-    env = dict(os.environ, **({"PMPLAN_NO_COMPILE": "1"} if vm else {}))
-    cmd = [sys.executable, "-c", CHILD, str(ROOT / "problems" / f"{name}.toml")]
-    cmd += [str(args.intervals), str(args.degree)]
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
+WARM = (
+    COMMON
+    + r"""
+from pmplan.planning.problem import BoundaryState
+name, n = sys.argv[1], int(sys.argv[2])
+p = load(name, n)
+first = pmplan.solve(p)
+delta = np.array([-0.002, np.radians(-1), 0.0])
+moved = dataclasses.replace(p, end=BoundaryState(p.end.eta + delta))
+cold = run(moved)
+warm = run(moved, initial_guess=first)
+print(json.dumps({"cold": cold, "warm": warm}))
+"""
+)
+
+RH = (
+    COMMON
+    + r"""
+from pmplan.motion.trajectory import Trajectory
+from pmplan.planning.problem import BoundaryState, Horizon
+from pmplan.planning.warmstart import WarmStart
+name, n, step, dist = sys.argv[1], int(sys.argv[2]), 0.010, float(sys.argv[3])
+p = load(name, n)
+prev = pmplan.solve(p)
+T = p.horizon.duration
+rng = np.random.default_rng(0)
+times, iters, fails = [], [], 0
+t_now = 0.0
+while T - t_now - step > 0.1:                     # re-plan while >= 100 ms remain
+    tr = prev.trajectory
+    keep = tr.t >= step - 1e-12
+    shifted = Trajectory(tr.t[keep] - step, tr.eta[keep], tr.eta_d[keep], tr.eta_dd[keep])
+    t_now += step
+    x = [np.array([np.interp(step, tr.t, v[:, i]) for i in range(3)])
+         for v in (tr.eta, tr.eta_d, tr.eta_dd)]
+    eta = x[0] + dist * rng.normal(size=3) * np.array([1e-3, np.radians(1), np.radians(1)])
+    eta = np.clip(eta, p.limits.eta_lower, p.limits.eta_upper)
+    q = dataclasses.replace(p, start=BoundaryState(eta, x[1], x[2]),
+                            horizon=Horizon(duration=T - t_now))
+    r = pmplan.solve(q, raise_on_failure=False,
+                     initial_guess=WarmStart(shifted, "<previous plan>", None, prev.raw))
+    if not r.success:
+        fails += 1
+    else:
+        prev = r
+    times.append(r.solve_time); iters.append(r.iterations)
+print(json.dumps({"times": times, "iterations": iters, "fails": fails}))
+"""
+)
+
+
+def _child(code: str, args: list[str], env: dict[str, str] | None = None, src: str | None = None):
+    """Run ``code`` in a fresh interpreter with ROOT and (optionally) another source tree."""
+    e = dict(os.environ, **(env or {}))
+    e["PYTHONPATH"] = src or str(ROOT / "src")
+    pre = f"ROOT = {str(ROOT)!r}\n"
+    out = subprocess.run([sys.executable, "-c", pre + code, *args], capture_output=True,
+                         text=True, env=e, check=True)  # fmt: skip
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _med(runs: list[dict], key: str) -> float:
+    return statistics.median(float(r[key]) for r in runs)
+
+
+def _row(label: str, runs: list[dict]) -> str:
+    return (
+        f"{label:30s} {_med(runs, 'build'):7.2f} {_med(runs, 'solve'):7.2f} "
+        f"{_med(runs, 'cpu'):7.2f} {_med(runs, 'iterations'):5.0f} "
+        f"{_med(runs, 'solver_ms_it'):9.1f} {_med(runs, 'eval_ms_it'):8.1f} "
+        f"{_med(runs, 'maxrss_MB'):7.0f} {'ok' if all(r['ok'] for r in runs) else 'FAIL':>5s}"
+    )
+
+
+HEADER = (
+    f"{'':30s} {'build s':>7s} {'solve s':>7s} {'cpu s':>7s} {'iter':>5s} "
+    f"{'solver ms/it':>9s} {'eval ms/it':>8s} {'peak MB':>7s} {'':>5s}"
+)
+
+
+def section_solve(args) -> None:
+    print(f"\n== solve: {args.intervals} intervals, degree 3\n{HEADER}")
+    for name in args.only or PROBLEMS:
+        runs = [_child(SOLVE, [name, str(args.intervals)]) for _ in range(args.repeat)]
+        print(_row(name, runs))
+        if args.before:
+            old = [_child(SOLVE, [name, str(args.intervals)], src=args.before)
+                   for _ in range(args.repeat)]  # fmt: skip
+            print(
+                _row("  before", old)
+                + f"   after/before solve {_med(runs, 'solve') / _med(old, 'solve'):.2f}"
+            )
+
+
+def section_warm(args) -> None:
+    print(
+        f"\n== warm re-solve after a 2 mm / 1 deg change of the end pose ({args.intervals} "
+        "intervals)"
+    )
+    print(f"{'':30s} {'cold s':>7s} {'iter':>5s} {'warm s':>7s} {'iter':>5s} {'ratio':>6s}")
+    for name in args.only or [p for p in PROBLEMS if p != "paper_min_deformation"]:
+        runs = [_child(WARM, [name, str(args.intervals)]) for _ in range(args.repeat)]
+        cold, warm = [r["cold"] for r in runs], [r["warm"] for r in runs]
+        print(f"{name:30s} {_med(cold, 'solve'):7.3f} {_med(cold, 'iterations'):5.0f} "
+              f"{_med(warm, 'solve'):7.3f} {_med(warm, 'iterations'):5.0f} "
+              f"{_med(cold, 'solve') / _med(warm, 'solve'):6.1f}")  # fmt: skip
+
+
+def section_rh(args) -> None:
+    print("\n== receding horizon: re-plan every 10 ms, 20 intervals over the remaining motion")
+    for dist in (0.0, 0.1):
+        r = _child(RH, ["paper_min_force_jerk_limited", "20", str(dist)])
+        ts = sorted(r["times"])
+        p95 = ts[min(len(ts) - 1, int(round(0.95 * (len(ts) - 1))))]
+        print(f"disturbance {dist:.1f} mm / {dist:.1f} deg (1 sigma): {len(ts)} re-plans, "
+              f"median {1e3 * statistics.median(ts):.0f} ms, p95 {1e3 * p95:.0f} ms, "
+              f"median {statistics.median(r['iterations']):.0f} iterations, "
+              f"{r['fails']} failed")  # fmt: skip
+
+
+MUMPS = [
+    ("defaults (mumps_pivtol 1e-6)", {}),
+    ("mumps_pivtol 1e-8", {"mumps_pivtol": 1e-8}),
+    ("mumps_permuting_scaling 0", {"mumps_permuting_scaling": 0, "mumps_scaling": 0}),
+    ("mumps_pivot_order 5 (METIS)", {"mumps_pivot_order": 5}),
+    ("mumps_pivot_order 0 (AMD)", {"mumps_pivot_order": 0}),
+    ("nlp_scaling_method none", {"nlp_scaling_method": "none"}),
+]
+
+
+def section_mumps(args) -> None:
+    name = "paper_min_peak_force"
+    print(f"\n== IPOPT's linear-solver options ({name}, {args.intervals} intervals)\n{HEADER}")
+    for label, opts in MUMPS:
+        runs = [_child(SOLVE, [name, str(args.intervals), json.dumps(opts)])
+                for _ in range(args.repeat)]  # fmt: skip
+        print(_row(label, runs))
+
+
+def section_cflags(args) -> None:
+    name = "paper_min_peak_force"
+    print(f"\n== compiled derivatives ({name}, {args.intervals} intervals): empty cache, then warm")
+    print(HEADER)
+    for flags in ("-O0", "-O1", "-O2"):
+        with tempfile.TemporaryDirectory() as cache:
+            env = {"PMPLAN_CFLAGS": flags, "PMPLAN_CACHE": cache}
+            first = _child(SOLVE, [name, str(args.intervals)], env=env)
+            again = [_child(SOLVE, [name, str(args.intervals)], env=env)
+                     for _ in range(args.repeat)]  # fmt: skip
+        print(_row(f"{flags}: compile + build", [first]))
+        print(_row(f"{flags}: cached", again))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--intervals", type=int, default=50)
-    ap.add_argument("--degree", type=int, default=3)
     ap.add_argument("--only", nargs="*", default=None)
-    ap.add_argument("--compare-vm", action="store_true")
+    ap.add_argument("--before", default=None, help="another source tree (its src/) to compare")
+    ap.add_argument("--sections", default="solve,warm,rh,mumps,cflags")
     args = ap.parse_args()
-    print(
-        f"{'problem':24s} {'build s':>8s} {'solve s':>8s} {'iter':>5s} {'peak MB':>8s} "
-        f"{'status':>28s} {'ref s':>6s} {'ratio':>6s}"
-    )
-    keys = ("build", "solve", "iterations", "maxrss_MB")
-    for name in args.only or PROBLEMS:
-        runs = [_run(name, args, vm=False) for _ in range(args.repeat)]
-        med = {k: statistics.median(r[k] for r in runs) for k in keys}
-        ref = REFERENCE_S.get(name)
-        ratio = f"{ref / med['solve']:6.1f}" if ref else "     -"
-        print(
-            f"{name:24s} {med['build']:8.2f} {med['solve']:8.2f} {med['iterations']:5.0f} "
-            f"{med['maxrss_MB']:8.0f} {runs[-1]['status']:>28s} {ref or '-':>6} {ratio}"
-        )
-        if args.compare_vm:
-            vm = [_run(name, args, vm=True) for _ in range(args.repeat)]
-            vm_med = {k: statistics.median(r[k] for r in vm) for k in keys}
-            print(
-                f"{'  the same in the VM':24s} {vm_med['build']:8.2f} {vm_med['solve']:8.2f} "
-                f"{vm_med['iterations']:5.0f} {vm_med['maxrss_MB']:8.0f} "
-                f"{'compiled derivatives: x faster':>28s} {'':>6} "
-                f"{vm_med['solve'] / med['solve']:6.1f}"
-            )
+    for sec in args.sections.split(","):
+        {"solve": section_solve, "warm": section_warm, "rh": section_rh,
+         "mumps": section_mumps, "cflags": section_cflags}[sec](args)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -115,7 +115,8 @@ def lifted_derivatives(
 
 @dataclass(frozen=True)
 class SolverOutput:
-    """One nlpsol run: x (n,), lam_x (n,), lam_g (m,), f, stats, wall time [s]."""
+    """One nlpsol run: x (n,), lam_x (n,), lam_g (m,), f, stats (CasADi's, and
+    t_proc_solve: the call's CPU time [s]), wall time [s]."""
 
     x: np.ndarray
     lam_x: np.ndarray
@@ -138,14 +139,16 @@ def run_ipopt(
     args: dict[str, Any] = dict(x0=x0, **bounds)
     if lam_x0 is not None and lam_g0 is not None:
         args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sol = solver(**args)
     elapsed = time.perf_counter() - t0
+    stats = dict(solver.stats())
+    stats["t_proc_solve"] = time.process_time() - c0  # CPU time of the whole solver call
     return SolverOutput(
         np.asarray(sol["x"]).ravel(),
         np.asarray(sol["lam_x"]).ravel(),
         np.asarray(sol["lam_g"]).ravel(),
         float(sol["f"]),
-        dict(solver.stats()),
+        stats,
         elapsed,
     )

@@ -5,7 +5,7 @@ Lagrange polynomial through its values X_k,j at tau_0 = 0 and the d collocation
 points, the jerk u_k (n,) constant, and
 
     sum_j C[j, r] X_k,j = h_k F(X_k,r, u_k)        r = 1..d     (collocation)
-    X_k+1,0 = sum_j D_j X_k,j                                   (continuity)
+    X_k+1,0 - sum_j D_j X_k,j = 0                               (continuity)
 
 with F(x, u) = (p_d, p_dd, u). Radau's tau_d = 1 is the next interval's tau_0.
 """
@@ -141,7 +141,7 @@ def add_dynamics(
             rows.append(N * inv_x * (xp - hk[k] * rhs))
         x_end_k = sum(D[j] * X[k][:, j] for j in range(d + 1))
         nxt = X[k + 1][:, 0] if k < N - 1 else X_end
-        rows.append(inv_x * (x_end_k - nxt))
+        rows.append(inv_x * (nxt - x_end_k))  # x_k+1 - F(x_k, u_k): fatrop's form
         cols.append(ca.vertcat(*rows))
-    doc = "column k: sum_j C[j,r] X_j - h F(X_r, u) (r = 1..d), then sum_j D_j X_j - X_next,0"
+    doc = "column k: sum_j C[j,r] X_j - h F(X_r, u) (r = 1..d), then X_next,0 - sum_j D_j X_j"
     cons.add("dynamics", ca.horzcat(*cols), 0.0, 0.0, doc)

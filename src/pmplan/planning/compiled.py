@@ -89,8 +89,12 @@ def _compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
 
 
-def compiled(fns: list[ca.Function], tag: str = "pmplan") -> list[ca.Function]:
-    """The same Functions, compiled (or the originals if compiling is not possible)."""
+def compiled(
+    fns: list[ca.Function], tag: str = "pmplan", second_order: bool = False
+) -> list[ca.Function]:
+    """The same Functions, compiled (or the originals if compiling is not possible).
+    second_order: also the Jacobian of the Jacobian of one-input-one-output Functions
+    (so that CasADi's AD can form Hessians through them)."""
     if os.environ.get("PMPLAN_NO_COMPILE"):
         return list(fns)
     cc = _compiler()
@@ -105,6 +109,8 @@ def compiled(fns: list[ca.Function], tag: str = "pmplan") -> list[ca.Function]:
             # "jac_<name>" gives the loaded Function first derivatives too.
             if fn.n_in() == 1 and fn.n_out() == 1:
                 cg.add(fn.jacobian())
+                if second_order:
+                    cg.add(fn.jacobian().jacobian())
         cg.generate(tmp + os.sep)
         source = Path(tmp, f"{tag}.c").read_bytes()
     key = hashlib.sha256(source + " ".join(flags).encode()).hexdigest()[:16]

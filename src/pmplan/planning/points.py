@@ -66,13 +66,15 @@ def chain_to_eta(problem: Problem, n: int) -> ca.Function:
 class ChainPointFunctions:
     """The model at one point as a function of the chain state x (3n,):
     P: x -> y (m,), the point function's outputs stacked (rows by ``slices``);
-    JP: x -> dy/dx (m, 3n); HP: (x, mu (m,)) -> d^2(mu . y)/dx^2 (3n, 3n)."""
+    JP: x -> dy/dx (m, 3n); HP: (x, mu (m,)) -> d^2(mu . y)/dx^2 (3n, 3n);
+    P_sx: P before compiling (see ``second_order_point``)."""
 
     P: ca.Function
     JP: ca.Function
     HP: ca.Function
     m: int
     slices: dict[str, slice]
+    P_sx: ca.Function | None = None
 
 
 _CHAIN_CACHE: dict[tuple[str, str, bool], ChainPointFunctions] = {}
@@ -97,10 +99,24 @@ def chain_point_functions(pf: ca.Function, to_eta: ca.Function, nx: int) -> Chai
     HP = ca.Function(
         "pm_point_hess", [x, mu], [ca.cse(ca.densify(ca.hessian(ca.dot(mu, y), x)[0]))]
     )
+    P_sx = P
     P, JP, HP = compiled([P, JP, HP], tag="pm_point")
-    out = ChainPointFunctions(P, JP, HP, k, slices)
+    out = ChainPointFunctions(P, JP, HP, k, slices, P_sx)
     _CHAIN_CACHE[key] = out
     return out
+
+
+_SECOND: dict[str, ca.Function] = {}
+
+
+def second_order_point(chain: ChainPointFunctions) -> ca.Function:
+    """P compiled with its first and second derivatives (for solvers that form the
+    Hessian by CasADi's AD, fatrop), cached per P."""
+    P = chain.P_sx if chain.P_sx is not None else chain.P
+    key = P.serialize()
+    if key not in _SECOND:
+        _SECOND[key] = compiled([P], tag="pm_point2", second_order=True)[0]
+    return _SECOND[key]
 
 
 def output_scales(pf: ca.Function, problem: Problem, T_ref: float) -> np.ndarray:

@@ -90,7 +90,8 @@ class TranscriptionOptions:
     interval; scheme: 'radau' or 'legendre'; check_midpoints: enforce the force and
     speed limits also halfway between collocation points; ipopt: options for IPOPT;
     continuation: coarser interval counts solved first, each level warm-starting the
-    next (mesh continuation; empty: solve at ``intervals`` directly)."""
+    next (mesh continuation; empty: solve at ``intervals`` directly); solver: "ipopt"
+    or "fatrop" (stage-structured; fixed-duration problems without peak terms)."""
 
     intervals: int = 50
     degree: int = 3
@@ -98,6 +99,7 @@ class TranscriptionOptions:
     check_midpoints: bool = False
     ipopt: dict[str, Any] = field(default_factory=dict)
     continuation: tuple[int, ...] = ()
+    solver: str = "ipopt"
 
 
 @dataclass(frozen=True)

@@ -50,7 +50,7 @@ _SECTIONS = {
         "reach_margin",
         "singular_margin",
     },  # fmt: skip
-    "transcription": {"intervals", "degree", "scheme", "check_midpoints"},
+    "transcription": {"intervals", "degree", "scheme", "check_midpoints", "solver"},
     "verify": {"refine", "limit_tol", "force_tol"},
     "path": {"waypoints", "trajectory", "gridpoints"},
     "initial_guess": {"result"},
@@ -264,7 +264,11 @@ def _transcription(rd: _Reader, t: dict, ipopt: Any) -> TranscriptionOptions:
     if not isinstance(mid, bool):
         rd.fail("transcription.check_midpoints", mid, "expected true or false")
     levels = _intervals(rd, t.get("intervals", 50))
+    solver = t.get("solver", "ipopt")
+    if solver not in ("ipopt", "fatrop"):
+        rd.fail("transcription.solver", solver, 'expected "ipopt" or "fatrop"')
     return TranscriptionOptions(
+        solver=solver,
         check_midpoints=mid,
         intervals=levels[-1],
         continuation=tuple(levels[:-1]),

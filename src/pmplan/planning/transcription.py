@@ -43,11 +43,20 @@ from pmplan.planning.points import (
     point_function,
     quintic_outputs,
     reference_duration,
+    second_order_point,
     start_state,
 )
 from pmplan.planning.problem import Problem
 from pmplan.planning.progress import ProgressCallback, iteration_callback_options
-from pmplan.planning.solver import RawSolution, ipopt_options, lifted_derivatives, run_ipopt
+from pmplan.planning.solver import (
+    RawSolution,
+    SolverOutput,
+    ipopt_options,
+    lifted_derivatives,
+    run_fatrop,
+    run_ipopt,
+)
+from pmplan.planning.stages import check_stages, stage_order
 
 __all__ = ["CollocationNLP", "RawSolution", "build", "lagrange_matrix", "make_layout"]
 
@@ -111,15 +120,21 @@ class CollocationNLP:
         """Run the solver from x0 (default: the built guess), with the multipliers
         lam_x0, lam_g0 when both are given (a warm start). verbose: print the solver's
         log; progress: called with an IterationInfo after every iteration
-        (pmplan.planning.progress)."""
+        (pmplan.planning.progress; IPOPT only)."""
         warm = lam_x0 is not None and lam_g0 is not None
-        opts = ipopt_options(self.ipopt_options, self.derivatives, verbose, warm)
-        if progress is not None:
-            opts.update(iteration_callback_options(progress, self.nlp, self.lbx, self.ubx,
-                                                   self.lbg, self.ubg))  # fmt: skip
         bounds = dict(lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         start = self.x0 if x0 is None else np.clip(x0, self.lbx, self.ubx)
-        out = run_ipopt(self.nlp, opts, bounds, start, lam_x0, lam_g0)
+        out: SolverOutput
+        if self.problem.transcription.solver == "fatrop":
+            order = stage_order(self)
+            out = run_fatrop(self.nlp, order, self.ipopt_options, verbose, bounds, start,
+                             lam_x0, lam_g0)  # fmt: skip
+        else:
+            opts = ipopt_options(self.ipopt_options, self.derivatives, verbose, warm)
+            if progress is not None:
+                opts.update(iteration_callback_options(progress, self.nlp, self.lbx, self.ubx,
+                                                       self.lbg, self.ubg))  # fmt: skip
+            out = run_ipopt(self.nlp, opts, bounds, start, lam_x0, lam_g0)
         return self.raw_solution(out.x, out.stats, out.f, out.elapsed, out.lam_x, out.lam_g)
 
     def raw_solution(
@@ -259,7 +274,9 @@ def build(
         H = lay.view(w, "H")
         cons.add("tied_lengths", H[1:] - H[:-1], 0.0, 0.0, "H_k+1 - H_k")
     g_other = cons.g()
-    lifted = lay.view(w, "Y") - chain.P.map(grid.n_pts)(Xp) / ca.repmat(ca.DM(sc.y), 1, grid.n_pts)
+    fatrop = problem.transcription.solver == "fatrop"
+    P = second_order_point(chain) if fatrop else chain.P  # fatrop: CasADi's AD throughout
+    lifted = lay.view(w, "Y") - P.map(grid.n_pts)(Xp) / ca.repmat(ca.DM(sc.y), 1, grid.n_pts)
     cons.add("lifted", lifted, 0.0, 0.0, "Y - P(x) / y_scale")
 
     x0 = initial_guess(problem, lay, grid, chain, sc, s["tau"], n)
@@ -273,13 +290,16 @@ def build(
                          ["w"], ["T", "X", "X_end", "U", *point_names, "terms"])  # fmt: skip
     nlp = {"x": w, "f": J, "g": cons.g()}
     lbg, ubg = cons.bounds()
-    return CollocationNLP(
+    out = CollocationNLP(
         problem=problem, nlp=nlp, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, unpack=unpack,
         tau=s["tau"], n_chain=n, to_eta=s["to_eta"], term_refs=term_refs,
         build_time=time.perf_counter() - t_start, ipopt_options=dict(problem.transcription.ipopt),
         layout=lay, constraints=cons.layout, grid=grid, scales=sc, chain=chain,
-        derivatives=lifted_derivatives(nlp, g_other, chain, Xp, lay["Y"], sc.y),
+        derivatives={} if fatrop else lifted_derivatives(nlp, g_other, chain, Xp, lay["Y"], sc.y),
     )  # fmt: skip
+    if fatrop:
+        check_stages(out)
+    return out
 
 
 def initial_guess(

@@ -8,11 +8,12 @@ CPU time of the function evaluations (CasADi's t_proc_nlp_* statistics), over th
 iterations; "eval ms/it" the evaluations.
 
     .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
-        [--before /path/to/old/src] [--only NAME ...] [--sections solve,warm,rh,mumps,cflags]
+        [--before /path/to/old/src] [--only NAME ...] [--sections solve,fatrop,warm,rh,mumps,cflags]
 (degree 3, as shipped).
 
 Sections: solve (every shipped problem; with --before, the same with that source tree
-side by side and the ratio), warm (re-solve after a 2 mm / 1 deg change of the end pose,
+side by side and the ratio), fatrop (every problem with both solvers), warm (re-solve
+after a 2 mm / 1 deg change of the end pose,
 from the previous Result: primal and dual), rh (receding horizon: re-plan every 10 ms
 along a solved paper_min_force_jerk_limited trajectory, 20 intervals over the remaining
 motion, start state disturbed, each warm-started from the last), mumps (IPOPT's MUMPS
@@ -66,7 +67,9 @@ def run(problem, **kw):
     solver_cpu = st.get("t_proc_solve", float("nan"))  # older trees do not measure it
     return {"build": r.build_time, "solve": r.solve_time, "iterations": r.iterations,
             "cpu": cpu, "solver_ms_it": 1e3 * (solver_cpu - ev) / it,
-            "eval_ms_it": 1e3 * ev / it, "ok": bool(r.success), "status": r.status,
+            "eval_ms_it": 1e3 * ev / it,
+            "fatrop_sd_ms_it": 1e3 * st.get("t_proc_fatrop_linear_algebra", float("nan")) / it,
+            "ok": bool(r.success), "status": r.status,
             "terms": r.terms,
             "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 """
@@ -210,6 +213,23 @@ MUMPS = [
 ]
 
 
+def section_fatrop(args) -> None:
+    print(f"\n== fatrop beside IPOPT ({args.intervals} intervals; fatrop's search-direction "
+          "time per iteration in the last column)\n" + HEADER)  # fmt: skip
+    for name in args.only or PROBLEMS:
+        ip = [_child(SOLVE, [name, str(args.intervals), "{}", "ipopt"]) for _ in range(args.repeat)]
+        try:
+            fa = [_child(SOLVE, [name, str(args.intervals), "{}", "fatrop"])
+                  for _ in range(args.repeat)]  # fmt: skip
+        except subprocess.CalledProcessError as exc:
+            print(f"{name:30s} fatrop: the child failed ({exc.returncode})")
+            continue
+        print(_row(f"{name} ipopt", ip))
+        ratio = _med(fa, "solve") / _med(ip, "solve")
+        print(_row("  fatrop", fa) + f" sd {_med(fa, 'fatrop_sd_ms_it'):5.1f} ms/it, "
+              f"fatrop/ipopt solve {ratio:.2f}")  # fmt: skip
+
+
 def section_mumps(args) -> None:
     name = "paper_min_peak_force"
     print(f"\n== IPOPT's linear-solver options ({name}, {args.intervals} intervals)\n{HEADER}")
@@ -239,10 +259,10 @@ def main() -> None:
     ap.add_argument("--intervals", type=int, default=50)
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--before", default=None, help="another source tree (its src/) to compare")
-    ap.add_argument("--sections", default="solve,warm,rh,mumps,cflags")
+    ap.add_argument("--sections", default="solve,fatrop,warm,rh,mumps,cflags")
     args = ap.parse_args()
     for sec in args.sections.split(","):
-        {"solve": section_solve, "warm": section_warm, "rh": section_rh,
+        {"solve": section_solve, "warm": section_warm, "rh": section_rh, "fatrop": section_fatrop,
          "mumps": section_mumps, "cflags": section_cflags}[sec](args)  # fmt: skip
 
 

@@ -1,6 +1,6 @@
-"""fatrop beside IPOPT: the same optimum on every shipped problem fatrop can take, both
-verified on the dense grid; the problems it cannot take (a free duration or a peak
-objective couple every stage) are refused with an error naming the file and the key."""
+"""fatrop beside IPOPT: the same optimum, both verified on the dense grid, on the shipped
+problems (a free duration and the peak epigraph as per-stage states tied stage to
+stage); where fatrop fails, the test says which, and the failure is an error."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import pmplan
-from pmplan.errors import ConfigError
+from pmplan.errors import ConfigError, SolveError
 from pmplan.model.params import PhysicalConsistencyWarning
 from pmplan.planning.problem_file import load_problem
 
@@ -23,16 +23,16 @@ INTERVALS = 10
 
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
-#: paper_min_deformation is a stage problem too, but not here: its model compiled with
-#: second derivatives takes about 2 min to compile, and at 8 intervals fatrop stopped in
-#: another (verified) local optimum, 6 % above IPOPT's (1.875e-7 against 1.770e-7).
-STAGE_PROBLEMS = ["paper_min_force", "paper_min_force_jerk_limited", "physical_min_force"]
-#: what couples the stages of the others (fatrop needs them as per-stage states: not done)
-COUPLED = {
-    "paper_min_peak_force": "peak",
-    "paper_min_time": "H",
-    "paper_path_time_optimal": "H",
-}
+#: paper_min_deformation is not here: its model compiled with second derivatives takes
+#: about 2 min to compile, and at 8 intervals fatrop stopped in another (verified) local
+#: optimum, 6 % above IPOPT's (1.875e-7 against 1.770e-7). paper_min_time: see below.
+SAME_BY_BOTH = [
+    "paper_min_force",
+    "paper_min_force_jerk_limited",
+    "physical_min_force",
+    "paper_min_peak_force",
+    "paper_path_time_optimal",
+]
 
 
 def _with(name: str, solver: str):
@@ -41,7 +41,7 @@ def _with(name: str, solver: str):
     return dataclasses.replace(problem, transcription=tr)
 
 
-@pytest.mark.parametrize("name", STAGE_PROBLEMS)
+@pytest.mark.parametrize("name", SAME_BY_BOTH)
 def test_fatrop_and_ipopt_give_the_same_verified_optimum(name):
     by_ipopt = pmplan.solve(_with(name, "ipopt"))
     by_fatrop = pmplan.solve(_with(name, "fatrop"))  # raises unless solved and verified
@@ -54,12 +54,15 @@ def test_fatrop_and_ipopt_give_the_same_verified_optimum(name):
     )
 
 
-@pytest.mark.parametrize("name", sorted(COUPLED))
-def test_fatrop_refuses_problems_whose_variables_couple_every_stage(name):
-    with pytest.raises(ConfigError, match=rf"{name}\.toml.*transcription\.solver.*couple"):
-        pmplan.solve(_with(name, "fatrop"))
-    with pytest.raises(ConfigError, match=COUPLED[name]):
-        pmplan.solve(_with(name, "fatrop"))
+def test_fatrop_fails_on_the_min_time_problem_and_says_so():
+    """fatrop does not converge on paper_min_time as shipped (20 intervals, bang-bang
+    forces checked at midpoints: measured 1,000 iterations without convergence, where
+    IPOPT takes about 140); at 10 intervals it converges to another local optimum. The
+    failure is an error naming the solver, never a result."""
+    problem = load_problem(PROBLEMS / "paper_min_time.toml")
+    tr = dataclasses.replace(problem.transcription, solver="fatrop", ipopt={"max_iter": 60})
+    with pytest.raises(SolveError, match=r"paper_min_time\.toml: fatrop did not succeed"):
+        pmplan.solve(dataclasses.replace(problem, transcription=tr))
 
 
 def test_solver_key_in_problem_files(tmp_path):

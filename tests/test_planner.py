@@ -296,7 +296,8 @@ def test_verification_failure_is_a_failure(tmp_path):
 def test_cli_solve_writes_the_documented_outputs(tmp_path, capsys):
     src = PROBLEMS / "paper_min_peak_force.toml"
     text = src.read_text()
-    text = text.replace("intervals = 20", "intervals = 8")
+    # 10 intervals: at 8 the degenerate min-peak optimum may leave the box between points
+    text = text.replace("intervals = 20", "intervals = 10")
     prob = tmp_path / "p.toml"
     prob.write_text(text)
     out = tmp_path / "res"

@@ -108,6 +108,15 @@ class PointGrid:
         out += [X[:, k, :] @ self.mid.T for k in range(N)]
         return np.hstack(out)
 
+    def stage_of_points(self) -> np.ndarray:
+        """The stage (n_pts,) of every point: interval k, or N for the final state."""
+        N = self.index.shape[0]
+        stage = np.empty(self.n_pts, dtype=int)
+        stage[: self.end_index] = np.repeat(np.arange(N), self._per)
+        stage[self.end_index] = N
+        stage[self.end_index + 1 :] = np.repeat(np.arange(N), self.mid.shape[0])
+        return stage
+
     @property
     def _per(self) -> int:
         """Distinct points per interval (d for Radau, d+1 for Legendre)."""
@@ -123,10 +132,13 @@ def add_dynamics(
     C: np.ndarray,
     D: np.ndarray,
     x_scale: np.ndarray,
+    Xs: list[ca.MX],
+    Xs_end: ca.MX,
 ) -> None:
     """Collocation and continuity equalities (scaled by the state scale, times N).
 
-    X: N states (nx, d+1) [SI]; X_end (nx,); U (n, N) jerks; hk (N,) lengths [s].
+    X: N states (nx, d+1) [SI]; X_end (nx,); U (n, N) jerks; hk (N,) lengths [s];
+    Xs, Xs_end: the same states scaled (X = x_scale Xs: the continuity is written in them).
     One block "dynamics" (nx (d+1), N), in stage order: interval k in column k, its
     d collocation equalities (nx each) and then its continuity (nx).
     """
@@ -139,9 +151,10 @@ def add_dynamics(
             xp = sum(C[j, r] * X[k][:, j] for j in range(d + 1))
             rhs = ca.vertcat(X[k][n:, r], U[:, k])
             rows.append(N * inv_x * (xp - hk[k] * rhs))
-        x_end_k = sum(D[j] * X[k][:, j] for j in range(d + 1))
-        nxt = X[k + 1][:, 0] if k < N - 1 else X_end
-        rows.append(inv_x * (nxt - x_end_k))  # x_k+1 - F(x_k, u_k): fatrop's form
+        # in the scaled variables: x_k+1 - F(x_k, u_k) with exactly 1 on x_k+1 (fatrop's form)
+        x_end_k = sum(D[j] * Xs[k][:, j] for j in range(d + 1))
+        nxt = Xs[k + 1][:, 0] if k < N - 1 else Xs_end
+        rows.append(nxt - x_end_k)
         cols.append(ca.vertcat(*rows))
     doc = "column k: sum_j C[j,r] X_j - h F(X_r, u) (r = 1..d), then X_next,0 - sum_j D_j X_j"
     cons.add("dynamics", ca.horzcat(*cols), 0.0, 0.0, doc)

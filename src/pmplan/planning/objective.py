@@ -26,8 +26,9 @@ COMPAT_MARGIN = 0.1
 class TermContext:
     """What the terms are made of. pts: model outputs at the points (rows, n_pts) [SI];
     wq (N d,): quadrature weights [s] of the collocation points, whose columns among the
-    points are qidx (N d,); T: duration [s]; peak, dpeak: epigraph variables (scaled) or
-    None; f_ref [N], dref [-]: their scales; p_scale: the largest position scale [m];
+    points are qidx (N d,); T: duration [s]; peak, dpeak (1, n_pts): the epigraph
+    variables (scaled) at every point (their stage's copy; the objective uses the first),
+    or None; f_ref [N], dref [-]: their scales; p_scale: the largest position scale [m];
     compat0: compat_det at the start (deformation objectives only); U (n, N): the jerks
     [SI], hk (N,): the interval lengths [s], jerk_ref (n,): the jerk scale of jerk_l2."""
 
@@ -62,8 +63,9 @@ def objective_terms(problem: Problem, cons: Constraints, c: TermContext) -> dict
         terms["energy"] = ca.dot(c.wq, ca.sum1(ca.sqrt(p**2 + eps**2)).T)
     if c.peak is not None:
         f = c.pts["f"] / c.f_ref
-        cons.add("force_peak", ca.vertcat(c.peak - f, c.peak + f), 0.0, np.inf, "peak >= |f|")
-        terms["force_peak"] = c.peak * c.f_ref
+        pk = ca.repmat(c.peak, f.shape[0], 1)
+        cons.add("force_peak", ca.vertcat(pk - f, pk + f), 0.0, np.inf, "peak >= |f|")
+        terms["force_peak"] = c.peak[0, 0] * c.f_ref
     if obj.get("time", 0):
         terms["time"] = c.T
     if obj.get("jerk_l2", 0) and c.U is not None and c.hk is not None and c.jerk_ref is not None:
@@ -80,8 +82,9 @@ def objective_terms(problem: Problem, cons: Constraints, c: TermContext) -> dict
             terms["deformation_l2"] = ca.dot(c.wq, ca.sum1(delta[:, c.qidx] ** 2).T)
         if c.dpeak is not None:
             dn = delta / c.dref
-            cons.add("deformation_peak", ca.vertcat(c.dpeak - dn, c.dpeak + dn), 0.0, np.inf)
-            terms["deformation_peak"] = c.dpeak * c.dref
+            dp = ca.repmat(c.dpeak, dn.shape[0], 1)
+            cons.add("deformation_peak", ca.vertcat(dp - dn, dp + dn), 0.0, np.inf)
+            terms["deformation_peak"] = c.dpeak[0, 0] * c.dref
     return terms
 
 

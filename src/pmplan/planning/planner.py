@@ -233,6 +233,8 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
     return traj, ver
 
 
+_SOLVER_NAME = {"ipopt": "IPOPT", "fatrop": "fatrop"}
+
 #: What ``solve`` accepts as a warm start (see pmplan.planning.warmstart).
 InitialGuess = Result | warmstart.WarmStart | Trajectory | str | Path | None
 
@@ -339,7 +341,8 @@ def _solve_once(
     )
     if raise_on_failure and not raw.success:
         exc = SolveError(
-            f"{problem.source}: IPOPT did not succeed: status {raw.status} after "
+            f"{problem.source}: {_SOLVER_NAME[problem.transcription.solver]} did not succeed: "
+            f"status {raw.status} after "
             f"{raw.iterations} iterations; at its last iterate the largest limit violation "
             f"is {ver.max_limit_violation:.3g} of the limit ({ver.worst_limit}): the problem "
             "may be infeasible (check the limits and the duration)"

@@ -10,9 +10,9 @@ collocation equalities and the limits at its points. Stage N: x_N the final stat
 the outputs Y there. ``StageOrder`` is the permutation of the built (block-ordered)
 NLP; the NLP itself is unchanged.
 
-Globals (a free duration's interval lengths, the epigraph variables of peak objectives)
-couple all stages; fatrop needs them as per-stage states tied stage to stage, which is
-not done here: such problems are refused with a clear error.
+Globals are per-stage states tied stage to stage: a free duration's interval lengths
+H_k (x_k, k < N; H_k+1 - H_k = 0 in dyn_k) and, when the layout is built for fatrop,
+the epigraph variables' copies peak_k (k = 0..N).
 """
 
 from __future__ import annotations
@@ -26,12 +26,9 @@ import numpy as np
 if TYPE_CHECKING:
     from pmplan.planning.transcription import CollocationNLP
 
-#: Blocks of the decision vector fatrop cannot take (they couple every stage).
-GLOBAL_BLOCKS = ("H", "peak", "dpeak")
-
 
 class StageStructureError(ValueError):
-    """The NLP has variables or constraints that couple stages (see GLOBAL_BLOCKS)."""
+    """The NLP has variables or constraints that couple stages."""
 
 
 @dataclass(frozen=True)
@@ -51,51 +48,43 @@ class StageOrder:
         return len(self.nx) - 1
 
 
-def _point_stage(nlp: CollocationNLP) -> np.ndarray:
-    """The stage (n_pts,) of every point of the grid."""
-    grid = nlp.grid
-    N, per = grid.index.shape[0], grid.end_index // grid.index.shape[0]
-    stage = np.empty(grid.n_pts, dtype=int)
-    stage[: grid.end_index] = np.repeat(np.arange(N), per)
-    stage[grid.end_index] = N
-    nmid = grid.mid.shape[0]
-    stage[grid.end_index + 1 :] = np.repeat(np.arange(N), nmid)
-    return stage
-
-
 def stage_order(nlp: CollocationNLP) -> StageOrder:
-    """The stage order of ``nlp`` (StageStructureError naming a coupling block)."""
+    """The stage order of ``nlp`` (StageStructureError naming a block that couples stages).
+
+    x_k: the chain state at tau_0 of interval k (X_end for k = N), then the interval
+    length H_k (free duration, k < N) and the epigraph copies peak_k, dpeak_k; dyn_k:
+    continuity, H_k+1 - H_k, peak_k+1 - peak_k, dpeak_k+1 - dpeak_k (as x_k+1 is laid out).
+    """
     lay, cons = nlp.layout, nlp.constraints
-    bad = [b for b in GLOBAL_BLOCKS if b in lay]
-    if bad:
-        raise StageStructureError(
-            f"fatrop: the variables {bad} couple every stage (free duration or peak "
-            'objective); solve this problem with solver = "ipopt"'
-        )
     N = nlp.problem.transcription.intervals
-    pstage = _point_stage(nlp)
+    bad = [b for b in ("peak", "dpeak") if b in lay and lay[b].cols != N + 1]
+    if bad:
+        raise StageStructureError(f"fatrop: the variables {bad} couple every stage")
+    pstage = nlp.grid.stage_of_points()
     X, U, Y = lay["X"], lay["U"], lay["Y"]
-    nx_, d1 = X.rows, X.cols // N
-    m = Y.rows
+    nx_, d1, m = X.rows, X.cols // N, Y.rows
 
     def cols(block_start: int, rows: int, c: np.ndarray) -> list[int]:
         return [int(block_start + rows * j + i) for j in c for i in range(rows)]
 
+    def copies(k: int) -> list[int]:
+        out = [lay["H"].start + k] if "H" in lay and k < N else []
+        return out + [lay[b].start + k for b in ("peak", "dpeak") if b in lay]
+
     perm: list[int] = []
     nx, nu = [], []
-    for k in range(N):
-        xs = cols(X.start, nx_, np.array([k * d1]))
-        us = cols(X.start, nx_, np.arange(k * d1 + 1, (k + 1) * d1))
-        us += cols(U.start, U.rows, np.array([k]))
+    for k in range(N + 1):
+        if k < N:
+            xs = cols(X.start, nx_, np.array([k * d1])) + copies(k)
+            us = cols(X.start, nx_, np.arange(k * d1 + 1, (k + 1) * d1))
+            us += cols(U.start, U.rows, np.array([k]))
+        else:
+            xs = list(range(lay["X_end"].start, lay["X_end"].start + nx_)) + copies(N)
+            us = []
         us += cols(Y.start, m, np.flatnonzero(pstage == k))
         perm += xs + us
         nx.append(len(xs))
         nu.append(len(us))
-    xs = list(range(lay["X_end"].start, lay["X_end"].start + nx_))
-    us = cols(Y.start, m, np.flatnonzero(pstage == N))
-    perm += xs + us
-    nx.append(len(xs))
-    nu.append(len(us))
 
     dyn = cons["dynamics"]
     coll_rows = dyn.rows - nx_
@@ -105,8 +94,11 @@ def stage_order(nlp: CollocationNLP) -> StageOrder:
         base = dyn.start + dyn.rows * k
         path[k] += list(range(base, base + coll_rows))
         gap.append(list(range(base + coll_rows, base + dyn.rows)))
+        if "tied_lengths" in cons and k < N - 1:
+            gap[k].append(cons["tied_lengths"].start + k)
+        gap[k] += [cons[f"{b}_ties"].start + k for b in ("peak", "dpeak") if b in lay]
     for b in cons:
-        if b.name == "dynamics":
+        if b.name == "dynamics" or b.name == "tied_lengths" or b.name.endswith("_ties"):
             continue
         if b.cols != nlp.grid.n_pts:
             raise StageStructureError(f"fatrop: the constraint block {b.name!r} couples stages")

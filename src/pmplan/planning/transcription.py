@@ -195,10 +195,12 @@ def make_layout(problem: Problem, nx: int, n: int, m: int, grid: PointGrid) -> L
     lay.add("X", nx, N * (d + 1), "chain states at (k, tau_j), column k (d+1) + j")
     lay.add("X_end", nx, 1, "the final chain state")
     lay.add("U", n, N, "the jerk on each interval")
+    # fatrop: the epigraph variables as per-stage copies tied stage to stage
+    copies = N + 1 if problem.transcription.solver == "fatrop" else 1
     if problem.objective.get("force_peak", 0):
-        lay.add("peak", 1, 1, "max |f_i| / f_ref (epigraph)")
+        lay.add("peak", 1, copies, "max |f_i| / f_ref (epigraph; per stage with fatrop)")
     if problem.objective.get("deformation_peak", 0):
-        lay.add("dpeak", 1, 1, "max |delta| / dref (epigraph)")
+        lay.add("dpeak", 1, copies, "max |delta| / dref (epigraph; per stage with fatrop)")
     lay.add("Y", m, grid.n_pts, "the model's outputs at the points / y_scale")
     return lay
 
@@ -261,18 +263,23 @@ def build(
     pts = {name: Y[sl, :] for name, sl in chain.slices.items()}
 
     cons = Constraints()
-    add_dynamics(cons, X, X_end, U, hk, s["C"], s["D"], sc.x)
+    Xsb = lay.view(w, "X")
+    Xs = [Xsb[:, k * d1 : (k + 1) * d1] for k in range(N)]
+    add_dynamics(cons, X, X_end, U, hk, s["C"], s["D"], sc.x, Xs, lay.view(w, "X_end"))
     add_limits(cons, problem, pts, E, Ed)
     qidx = [int(i) for i in grid.index[:, 1:].ravel()]
     ctx = TermContext(pts, ca.kron(hk, ca.DM(s["quad"])), qidx, T,
-                      lay.view(w, "peak") if "peak" in lay else None,
-                      lay.view(w, "dpeak") if "dpeak" in lay else None,
+                      _per_point(lay, w, "peak", grid), _per_point(lay, w, "dpeak", grid),
                       sc.f_ref, sc.dref, float(np.max(sc.x[:n])), s["compat0"],
                       U, hk, gs.jerk_ref(problem, sc.T_ref))  # fmt: skip
     terms = objective_terms(problem, cons, ctx)
     if "H" in lay:
         H = lay.view(w, "H")
         cons.add("tied_lengths", H[1:] - H[:-1], 0.0, 0.0, "H_k+1 - H_k")
+    for name in ("peak", "dpeak"):
+        if name in lay and lay[name].cols > 1:
+            v = lay.view(w, name)
+            cons.add(f"{name}_ties", v[:, 1:] - v[:, :-1], 0.0, 0.0, "copy_k+1 - copy_k")
     g_other = cons.g()
     fatrop = problem.transcription.solver == "fatrop"
     P = second_order_point(chain) if fatrop else chain.P  # fatrop: CasADi's AD throughout
@@ -300,6 +307,16 @@ def build(
     if fatrop:
         check_stages(out)
     return out
+
+
+def _per_point(lay: Layout, w: ca.MX, name: str, grid: PointGrid) -> ca.MX | None:
+    """Block ``name`` (1, 1 or N+1 stage copies) at every point (1, n_pts), or None."""
+    if name not in lay:
+        return None
+    v = lay.view(w, name)
+    if lay[name].cols == 1:
+        return ca.repmat(v, 1, grid.n_pts)
+    return v[:, [int(k) for k in grid.stage_of_points()]]
 
 
 def initial_guess(

@@ -79,7 +79,11 @@ SOLVE = (
     + r"""
 name, n = sys.argv[1], int(sys.argv[2])
 ipopt = json.loads(sys.argv[3]) if len(sys.argv) > 3 else None
-print(json.dumps(run(load(name, n, ipopt))))
+p = load(name, n, ipopt)
+if len(sys.argv) > 4:  # the solver
+    tr = dataclasses.replace(p.transcription, solver=sys.argv[4])
+    p = dataclasses.replace(p, transcription=tr)
+print(json.dumps(run(p)))
 """
 )
 

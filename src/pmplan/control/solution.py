@@ -28,13 +28,10 @@ from pmplan.errors import ConfigError
 from pmplan.io.csvfile import read_trajectory
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory, motion_columns
+from pmplan.planning.collocation import collocation_coefficients, lagrange_matrix
 from pmplan.planning.planner import Result
+from pmplan.planning.points import chain_to_eta as _chain_to_eta
 from pmplan.planning.problem import Problem
-from pmplan.planning.transcription import (
-    _chain_to_eta,
-    collocation_coefficients,
-    lagrange_matrix,
-)
 
 __all__ = [
     "SOLUTION_FILE",

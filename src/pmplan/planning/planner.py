@@ -259,11 +259,12 @@ def solve(
     """Build, solve and verify. Raises SolveError (IPOPT failed) or VerificationError
     (a limit or tolerance exceeded on the dense grid) unless raise_on_failure is False.
 
-    verbose: print IPOPT's log; progress: called with an IterationInfo after every
-    iteration (e.g. ``pmplan.planning.progress.ProgressPrinter()``); extra: the deformation
-    point function, if the objective needs one (by default taken from
-    pmplan.analysis.reactions when it is needed); initial_guess: a previous Result, a result directory or trajectory CSV, a Trajectory,
-    or None (then problem.initial_guess, or the built guess): see pmplan.planning.warmstart.
+    verbose: print the solver's log; progress: called with an IterationInfo after every
+    IPOPT iteration (e.g. ``pmplan.planning.progress.ProgressPrinter()``); extra: the
+    deformation point function, if the objective needs one (by default taken from
+    pmplan.analysis.reactions when it is needed); initial_guess: a previous Result, a
+    result directory or trajectory CSV, a Trajectory, or None (then
+    problem.initial_guess, or the built guess): see pmplan.planning.warmstart.
     With transcription.continuation, each coarser level is solved first and warm-starts
     the next (a failed level is an error); times and iterations are summed over levels.
     """

@@ -124,7 +124,9 @@ class Result:
         }
 
 
-def dense_samples(nlp: CollocationNLP, raw: RawSolution, refine: int):
+def dense_samples(
+    nlp: CollocationNLP, raw: RawSolution, refine: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Sample the collocation polynomials: t (m,) [s], eta, eta_d, eta_dd (m, 3), and
     the NLP's force polynomial f_nlp (m, 3) [N] at the same times."""
     opt = nlp.problem.transcription
@@ -149,7 +151,9 @@ def dense_samples(nlp: CollocationNLP, raw: RawSolution, refine: int):
     return t, eta, eta_d, eta_dd, np.hstack(fs).T
 
 
-def _deformation_columns(problem: Problem, eta, eta_d, eta_dd) -> dict[str, np.ndarray]:
+def _deformation_columns(
+    problem: Problem, eta: np.ndarray, eta_d: np.ndarray, eta_dd: np.ndarray
+) -> dict[str, np.ndarray]:
     """deflection1, deflection2 [m] (along u) and twist1, twist2 [rad] of links 1 and 2,
     under the problem's compatibility conditions."""
     from pmplan.analysis.reactions import deformation
@@ -183,7 +187,7 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
     det_n = np.asarray(ik[5]).ravel() / robot.params.geometry.l3**2
     q_d = robot.actuator_velocities(eta, eta_d)
 
-    def viol(name, excess, scale):
+    def viol(name: str, excess: np.ndarray, scale: np.ndarray | float) -> None:
         violations[name] = float(max(0.0, np.max(excess / scale)))
 
     span = lim.eta_upper - lim.eta_lower

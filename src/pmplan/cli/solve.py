@@ -90,9 +90,7 @@ def _run(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     out = check_output_dir(args.out if args.out else Path("results") / problem.name, args.force)
     progress = None if (args.quiet or args.verbose) else ProgressPrinter(every=args.every)
-    result = solve(
-        problem, verbose=args.verbose, progress=progress, initial_guess=args.warm_start
-    )
+    result = solve(problem, verbose=args.verbose, progress=progress, initial_guess=args.warm_start)
     write_result(result, problem, out, args.force, verbose=args.verbose)
     if args.quiet:
         return 0

@@ -213,6 +213,9 @@ def test_problem_figures_are_pmplan_solve_of_the_design(tmp_path):
 
     text = VALID.replace("trajectory_samples = 51", 'trajectory = false\nproblems = ["p.toml"]')
     problem = (PROBLEMS / "paper_min_force.toml").read_text()
+    # the default's force limit (265 N, below the paper robot's quintic) is that robot's:
+    # a design may need more to hold its start pose
+    problem = "\n".join(ln for ln in problem.splitlines() if not ln.startswith("f_max"))
     write(tmp_path, problem.replace("intervals = 20", "intervals = 5"), "p.toml")
     study = load_study(write(tmp_path, text))
     assert study.problem_names == ("paper_min_force",)

@@ -8,15 +8,19 @@ memory; the loaded result must give the same motion at those times.
 from __future__ import annotations
 
 import json
+import threading
 
 import numpy as np
 import pytest
+from cli_run import leftovers, run
 from solved import MIN_FORCE, PATH_TIME, solve_to
 
 import pmplan
 from pmplan.cli.app import main
-from pmplan.control.setpoints import SETPOINT_COLUMNS
+from pmplan.control.setpoints import SETPOINT_COLUMNS, write_setpoints
+from pmplan.errors import NonFiniteError
 from pmplan.io.csvfile import read_csv
+from pmplan.io.output import OutputExistsError
 from pmplan.motion.trajectory import STATE_COLUMNS
 
 #: The loaded polynomials reproduce trajectory.csv to this (relative to each column's peak).
@@ -108,3 +112,55 @@ def test_evaluate_outside_the_motion_is_an_error(result_dir):
     res = pmplan.load_result(result_dir)
     with pytest.raises(ValueError, match="must lie in"):
         res.evaluate([res.duration * 1.01])
+
+
+# ---- the output file: exclusive without --force, atomic, also under concurrent runs ----
+
+
+def test_export_never_replaces_an_existing_file_without_force(result_dir, tmp_path, capsys):
+    out = tmp_path / "sp.csv"
+    out.write_text("precious")
+    r = run(["export", result_dir, "--out", out], capsys).check(bad_input=True)
+    assert "exists" in r.err and "--force" in r.err, f"unexpected message: {r.err}"
+    assert out.read_text() == "precious", "export without --force replaced an existing file"
+    run(["export", result_dir, "--out", out, "--force"], capsys).check()
+    assert tuple(read_csv(out)) == SETPOINT_COLUMNS, "export --force did not replace the file"
+    d = tmp_path / "adir.csv"
+    d.mkdir()
+    r = run(["export", result_dir, "--out", d, "--force"], capsys).check(bad_input=True)
+    assert "directory" in r.err, f"a directory as --out: {r.err}"
+    assert not leftovers(tmp_path), f"left behind: {leftovers(tmp_path)}"
+
+
+def test_concurrent_exports_one_winner(tmp_path):
+    """Eight writers race for one file without force: exactly one wins, the others get
+    OutputExistsError, and the file is the winner's whole table (never a mixture)."""
+    out, n = tmp_path / "race.csv", 8
+    barrier, outcome = threading.Barrier(n), []
+
+    def writer(k: int) -> None:
+        table = {name: np.full(200, float(k)) for name in ("t", "q1")}
+        barrier.wait()
+        try:
+            write_setpoints(out, table)
+            outcome.append(("ok", k))
+        except OutputExistsError:
+            outcome.append(("exists", k))
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(n)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    winners = [k for what, k in outcome if what == "ok"]
+    assert len(winners) == 1 and len(outcome) == n, f"outcomes of the race: {outcome}"
+    table = read_csv(out)
+    assert np.all(table["q1"] == winners[0]) and len(table["q1"]) == 200, "a mixed file"
+    assert not list(tmp_path.glob(".race*")), "a temporary file was left behind"
+
+
+def test_failed_export_writes_nothing(tmp_path):
+    out = tmp_path / "sp.json"
+    with pytest.raises(NonFiniteError):
+        write_setpoints(out, {"t": np.array([0.0, 1.0]), "f1": np.array([0.0, np.nan])})
+    assert not out.exists() and not list(tmp_path.glob(".sp*")), "half-written output"

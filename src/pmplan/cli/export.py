@@ -35,7 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    if out.exists() and not args.force:
+    # Refused before the work; write_setpoints checks again at its exclusive final step.
+    if (out.exists() or out.is_symlink()) and not args.force:
         raise OutputExistsError(f"--out {out}: exists; pass --force to overwrite it")
     result = load_result(args.result)
     table = setpoints(result, args.rate)
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
             }
         ),
     }
-    write_setpoints(out, table, args.format, meta)
+    write_setpoints(out, table, args.format, meta, force=args.force)
     n = len(table["t"])
     print(f"{result.name}: {n} setpoints at {args.rate:g} Hz over {result.duration:.4f} s")
     print(f"wrote {out}")

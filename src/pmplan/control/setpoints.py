@@ -11,8 +11,6 @@ plus q1_dd..q3_dd [m/s^2]; f is the feedforward (the model's inverse dynamics) [
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +18,7 @@ import numpy as np
 from pmplan.control.solution import LoadedResult
 from pmplan.errors import ConfigError
 from pmplan.io.csvfile import write_csv
-from pmplan.io.output import json_text
+from pmplan.io.output import atomic_output_file, json_text
 from pmplan.motion.trajectory import STATE_COLUMNS
 
 __all__ = ["SETPOINT_COLUMNS", "UNITS", "setpoints", "write_setpoints"]
@@ -70,19 +68,21 @@ def setpoints(result: LoadedResult, rate: float) -> dict[str, np.ndarray]:
 
 
 def write_setpoints(
-    path: str | Path, table: dict[str, np.ndarray], fmt: str | None = None, meta: dict | None = None
+    path: str | Path,
+    table: dict[str, np.ndarray],
+    fmt: str | None = None,
+    meta: dict | None = None,
+    force: bool = False,
 ) -> None:
     """Write the table as CSV (header row, SI units) or JSON ({"units", "columns", meta}),
-    by ``fmt`` or the file's suffix; atomically (a temporary file renamed into place)."""
+    by ``fmt`` or the file's suffix, atomically (pmplan.io.output.atomic_output_file): an
+    existing ``path`` is an OutputExistsError unless ``force``, also when a concurrent run
+    wrote it meanwhile; a failure leaves nothing behind."""
     path = Path(path)
     fmt = fmt or path.suffix.lstrip(".").lower()
     if fmt not in ("csv", "json"):
         raise ConfigError(path, "--format", fmt, "expected csv or json (or a .csv/.json file)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+    with atomic_output_file(path, force) as tmp:
         if fmt == "csv":
             write_csv(tmp, table)
         else:
@@ -90,7 +90,3 @@ def write_setpoints(
             doc["units"] = {k: UNITS.get(k, "") for k in table}
             doc["columns"] = {k: np.asarray(v, float).tolist() for k, v in table.items()}
             tmp.write_text(json_text(doc, indent=1) + "\n")
-        tmp.replace(path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise

@@ -239,3 +239,45 @@ def test_show_writes_a_png_and_rejects_bad_poses(tmp_path, capsys):
         assert not bad.exists(), f"{pose}: output written"
     assert main(["show", "--pose", "0.05,0,0", "--out", str(out)]) == 2, "overwrote"
     assert "--force" in capsys.readouterr().err
+
+
+def _reach_boundary(robot, theta: float = 0.0, phi: float = 0.0) -> np.ndarray:
+    """A pose on the edge of the reachable set (a stretched link: singular), by bisection
+    in z between a reachable and an unreachable height."""
+    from pmplan.errors import UnreachablePoseError
+
+    lo, hi = 0.05, 1.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        try:
+            robot.check_poses([mid, theta, phi])
+            lo = mid
+        except UnreachablePoseError:
+            hi = mid
+        except Exception:  # singular: still on the reachable side
+            lo = mid
+    return np.array([lo, theta, phi])
+
+
+@pytest.mark.parametrize("kind", ["unreachable", "singular"])
+def test_animate_names_the_row_of_a_bad_pose(robot, tmp_path, capsys, kind):
+    """A bad pose on a row no frame lands on (t = 0.05 s; frames every 0.1 s): exit 2,
+    one line naming the file, the data row and the pose; nothing written."""
+    from pmplan.io.csvfile import read_csv
+
+    csv = tmp_path / "trajectory.csv"
+    _short_csv(robot, csv)
+    table = read_csv(csv)
+    bad = np.array([0.5, 0.0, 0.0]) if kind == "unreachable" else _reach_boundary(robot)
+    row = 3  # 1-based data row, t = 0.05 s
+    for name, v in zip(("z", "theta", "phi"), bad, strict=True):
+        table[name][row - 1] = v
+    write_csv(csv, table)
+    out = tmp_path / "motion.gif"
+    rc = main(["animate", str(csv), "--out", str(out), "--fps", "10", "--dpi", "40"])
+    err = [e for e in capsys.readouterr().err.splitlines() if "warning" not in e]
+    assert rc == 2, f"a {kind} pose in row {row}: status {rc}, {err}"
+    assert len(err) == 1, f"not one error line: {err}"
+    assert str(csv) in err[0] and f"data row {row}" in err[0], f"file or row not named: {err}"
+    assert kind in err[0] and f"{bad[0]:.3g}"[:4] in err[0], f"reason or value missing: {err}"
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

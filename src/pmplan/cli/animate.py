@@ -3,8 +3,10 @@
 The 3-D drawing of the mechanism (``pmplan show``) beside the actuator forces with a
 moving time cursor. The forces are the CSV's f1..f3 columns [N] when it has them (as
 ``pmplan solve``, ``retime`` and ``forces`` write them), else the model's inverse
-dynamics along the CSV's motion. The robot is --robot, else the one named in the
-summary.json beside the CSV (key robot_file or robot), else the paper preset.
+dynamics along the CSV's motion. Every row's pose is checked first: an unreachable or
+singular one is a one-line error naming the file, the data row and the pose. The robot
+is --robot, else the one named in the summary.json beside the CSV (key robot_file or
+robot), else the paper preset.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pmplan.errors import ConfigError
 from pmplan.io.csvfile import read_trajectory
 from pmplan.io.output import atomic_output_file
 from pmplan.model.robot import Robot
+from pmplan.planning.validate import check_trajectory_poses
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -88,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
             f"more than {MAX_FRAMES} frames: lower --fps or raise --speed",
         )
     robot = Robot.from_file(robot_for(csv_path, args.robot))
+    # every row, not only those a frame lands on: a bad row is named (file, row, pose)
+    check_trajectory_poses(robot, traj.eta, str(csv_path))
     if all(f"f{i}" in traj.extra for i in (1, 2, 3)):
         f = np.column_stack([traj.extra[f"f{i}"] for i in (1, 2, 3)])
         source = "the CSV's f1..f3"

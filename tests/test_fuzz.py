@@ -9,6 +9,10 @@ internal error, a foreign line on stderr, status 0 on input known to be bad, a
 non-finite value written, a temporary directory left behind, an existing result
 replaced without --force.
 
+Saved results (``pmplan.load_result``, ``pmplan export``) are damaged one way each (a
+truncated or edited solution.npz, another robot.toml or trajectory.csv): every damage
+must be a one-line ConfigError naming a file of the result, exit 2 from the CLI.
+
 ``make test`` runs FAST_EXAMPLES cases in all; the slow suite ``SLOW_FACTOR`` times as
 many (at least 1,000).
 """
@@ -37,8 +41,8 @@ from pmplan.planning.problem import Problem
 
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
-#: Cases per generator in `make test` (120 in all) and the factor of the slow suite (1,200).
-FAST_EXAMPLES = {"problem": 50, "robot": 50, "csv": 10, "argv": 10}
+#: Cases per generator in `make test` (140 in all) and the factor of the slow suite (1,400).
+FAST_EXAMPLES = {"problem": 50, "robot": 50, "csv": 10, "argv": 10, "result": 20}
 SLOW_FACTOR = 10
 SPEEDS = [
     pytest.param(1, id="fast"),
@@ -378,5 +382,107 @@ def test_fuzz_argument_lists_through_the_cli(tmp_path, capsys, cached_robots, sp
             _existing_result(out)
         argv = argv + ["--out", out] + (["--force"] if force else [])
         _check_outcome(run(argv, capsys), out, existed, force, bad)
+
+    case()
+
+
+# ---- saved results ----------------------------------------------------------------------
+
+#: Keys of solution.npz a result cannot do without, and the numeric ones.
+NPZ_REQUIRED = ("tau", "X", "X_end", "T", "to_eta")
+NPZ_NUMERIC = ("tau", "X", "X_end", "T")
+#: Every damage below makes the result bad (none is benign).
+DAMAGES = st.one_of(
+    st.tuples(st.just("truncate"), st.floats(0.0, 0.999)),
+    st.tuples(st.just("drop"), st.sampled_from(NPZ_REQUIRED)),
+    st.tuples(st.just("nonfinite"), st.sampled_from(NPZ_NUMERIC), BAD_FLOATS),
+    st.tuples(st.just("shift"), st.sampled_from(("X", "T")), st.sampled_from([1e-3, -0.2])),
+    st.tuples(st.just("shape"), st.sampled_from(("tau", "X", "X_end", "T"))),
+    st.tuples(st.just("string"), st.sampled_from(NPZ_REQUIRED)),
+    st.tuples(st.just("robot"), st.sampled_from(["physical", "truncated"])),
+    st.tuples(st.just("csv"), st.sampled_from(["z", "theta_d", "f2"])),
+)
+
+
+def _damage(d: Path, damage: tuple[Any, ...], index: int) -> None:
+    """Damage the result directory d in one way (DAMAGES); index picks an element."""
+    import shutil
+
+    import numpy as np
+
+    from pmplan.io.csvfile import read_csv, write_csv
+
+    kind, *args = damage
+    npz = d / "solution.npz"
+    if kind == "truncate":
+        raw = npz.read_bytes()
+        npz.write_bytes(raw[: int(args[0] * len(raw))])
+        return
+    if kind == "robot":
+        if args[0] == "physical":
+            shutil.copyfile(preset_path("physical"), d / "robot.toml")
+        else:
+            text = (d / "robot.toml").read_text()
+            (d / "robot.toml").write_text(text[: index % len(text)])
+        return
+    if kind == "csv":
+        table = read_csv(d / "trajectory.csv")
+        col = table[args[0]].copy()
+        col[index % len(col)] += 1e-3 * (1.0 + abs(col).max())
+        table[args[0]] = col
+        write_csv(d / "trajectory.csv", table)
+        return
+    with np.load(npz, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    key = args[0]
+    if kind == "drop":
+        data.pop(key)
+    elif kind == "string":
+        data[key] = np.array("0.5" if key != "to_eta" else "garbage")
+    elif kind in ("nonfinite", "shift"):
+        v = data[key].astype(float).copy()
+        flat = v.reshape(-1)
+        k = index % flat.size
+        flat[k] = args[1] if kind == "nonfinite" else flat[k] + args[1] * (1.0 + abs(flat[k]))
+        data[key] = v
+    elif kind == "shape":
+        v = data[key]
+        data[key] = v[..., :-1] if v.ndim else np.array([float(v), float(v)])
+    np.savez(npz, **data)
+
+
+@pytest.fixture(scope="module")
+def saved_result(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from solved import MIN_FORCE, solve_to
+
+    return solve_to(tmp_path_factory.mktemp("saved"), MIN_FORCE)
+
+
+@pytest.mark.parametrize("speed", SPEEDS)
+def test_fuzz_saved_results(tmp_path, capsys, saved_result, speed):
+    """Each damaged copy: a one-line ConfigError naming a file of the result (API), or
+    exit 2 with one line naming the directory and nothing written (pmplan export)."""
+    import shutil
+
+    import pmplan
+
+    counter = iter(range(10**9))
+
+    @_settings(FAST_EXAMPLES["result"] * speed)
+    @given(DAMAGES, st.integers(0, 10**6), st.booleans())
+    def case(damage: tuple[Any, ...], index: int, cli: bool) -> None:
+        d = tmp_path / f"r{next(counter)}"
+        shutil.copytree(saved_result, d)
+        _damage(d, damage, index)
+        if cli:
+            out = d.parent / f"{d.name}.csv"
+            r = run(["export", d, "--out", out], capsys).check(bad_input=True)
+            assert str(d) in r.err, f"{damage}: the result is not named: {r.err}"
+            assert not out.exists(), f"{damage}: export wrote from a damaged result"
+            return
+        with pytest.raises(ConfigError) as info:
+            pmplan.load_result(d)
+        msg = str(info.value)
+        assert "\n" not in msg and msg.startswith(str(d)), f"{damage}: {msg!r}"
 
     case()

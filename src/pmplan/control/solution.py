@@ -15,7 +15,6 @@ and the feedforward forces f [N] (inverse dynamics), exactly at each t.
 
 from __future__ import annotations
 
-import json
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,8 +23,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from pmplan.errors import ConfigError
+from pmplan.control.result_file import (
+    check_robot_file,
+    check_same_columns,
+    provenance_robot_sha256,
+    read_solution,
+    read_summary,
+)
+from pmplan.errors import ConfigError, PoseError
 from pmplan.io.csvfile import read_trajectory
+from pmplan.io.provenance import file_sha256
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory, motion_columns
 from pmplan.planning.collocation import collocation_coefficients, lagrange_matrix
@@ -112,18 +119,12 @@ class CollocationPolynomial:
         np.savez(path, **arrays)
 
     @classmethod
-    def load(cls, path: Path) -> tuple[CollocationPolynomial, dict[str, Any]]:
-        """The polynomials of an .npz file written by ``save``, and its extra entries."""
-        with np.load(path, allow_pickle=False) as d:
-            data = {k: d[k] for k in d.files}
-        poly = cls(
-            tau=data.pop("tau"),
-            X=data.pop("X"),
-            X_end=data.pop("X_end"),
-            T=float(data.pop("T")),
-            to_eta=ca.Function.deserialize(str(data.pop("to_eta"))),
-        )
-        return poly, {k: v.item() for k, v in data.items()}
+    def load(cls, path: Path) -> tuple[CollocationPolynomial, dict[str, str]]:
+        """The polynomials of an .npz file written by ``save`` and its string entries,
+        every entry checked (``pmplan.control.result_file.read_solution``: ConfigError
+        naming the file and the key)."""
+        arrays, extra = read_solution(Path(path))
+        return cls(**arrays), extra
 
 
 def evaluate(robot: Robot, poly: CollocationPolynomial, t: np.ndarray) -> Trajectory:
@@ -148,8 +149,13 @@ def write_solution(out: Path, result: Result, problem: Problem) -> None:
     """solution.npz (the polynomials) and robot.toml (a copy of the robot file) into the
     result directory ``out`` (beside trajectory.csv and summary.json)."""
     poly = CollocationPolynomial.from_result(result, problem)
-    poly.save(Path(out) / SOLUTION_FILE, name=problem.name, compatibility=problem.compatibility)
     shutil.copyfile(problem.robot.params.source, Path(out) / ROBOT_FILE)
+    poly.save(
+        Path(out) / SOLUTION_FILE,
+        name=problem.name,
+        compatibility=problem.compatibility,
+        robot_sha256=file_sha256(Path(out) / ROBOT_FILE) or "",
+    )
 
 
 @dataclass
@@ -189,27 +195,53 @@ class LoadedResult:
 
 
 def load_result(directory: str | Path) -> LoadedResult:
-    """Load a result directory written by ``pmplan solve`` (ConfigError naming the file
-    if it is not one: solution.npz, robot.toml, trajectory.csv, summary.json needed)."""
+    """Load a result directory written by ``pmplan solve``: solution.npz, robot.toml,
+    trajectory.csv, summary.json, each checked and checked against each other
+    (``pmplan.control.result_file``): ConfigError naming the file, the key and the value."""
     import warnings
 
     d = Path(directory)
     for name in (SOLUTION_FILE, ROBOT_FILE, "trajectory.csv", "summary.json"):
         if not (d / name).is_file():
             raise ConfigError(d / name, "<file>", str(d), "not a result directory of pmplan solve")
-    try:
-        poly, extra = CollocationPolynomial.load(d / SOLUTION_FILE)
-    except (KeyError, ValueError, RuntimeError, OSError) as exc:
-        raise ConfigError(d / SOLUTION_FILE, "<data>", type(exc).__name__, str(exc)) from None
+    summary = read_summary(d / "summary.json")
+    poly, extra = CollocationPolynomial.load(d / SOLUTION_FILE)
+    if not extra.get("robot_sha256"):  # written before solution.npz recorded it
+        extra.pop("robot_sha256", None)
+        if (sha := provenance_robot_sha256(summary)) is not None:
+            extra["robot_sha256"] = sha
+    check_robot_file(d / ROBOT_FILE, file_sha256(d / ROBOT_FILE), extra)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # warned about once, when it was solved
         robot = Robot.from_file(d / ROBOT_FILE)
+    trajectory = read_trajectory(d / "trajectory.csv")
+    _check_trajectory(d / "trajectory.csv", trajectory, robot, poly)
     return LoadedResult(
         name=str(extra.get("name", d.name)),
         directory=d,
         robot=robot,
         polynomial=poly,
-        trajectory=read_trajectory(d / "trajectory.csv"),
-        summary=json.loads((d / "summary.json").read_text()),
+        trajectory=trajectory,
+        summary=summary,
         compatibility=str(extra.get("compatibility", "energy")),
     )
+
+
+def _check_trajectory(
+    path: Path, traj: Trajectory, robot: Robot, poly: CollocationPolynomial
+) -> None:
+    """ConfigError unless trajectory.csv is the motion of the polynomials (eta, eta_d,
+    eta_dd at its times) with the robot's forces f1..f3 (MATCH_TOL_REL)."""
+    t = np.asarray(traj.t, float)
+    if t[0] < 0.0 or t[-1] > poly.T * (1 + 1e-9):
+        raise ConfigError(path, "t", [float(t[0]), float(t[-1])], f"outside [0, {poly.T!r}] s")
+    eta, eta_d, eta_dd = poly.state(np.minimum(t, poly.T))
+    want = Trajectory(t, eta, eta_d, eta_dd).columns()
+    check_same_columns(path, traj.columns(), want, f"{SOLUTION_FILE} (another result?)")
+    if all(f"f{i}" in traj.extra for i in (1, 2, 3)):
+        try:
+            f = robot.actuation_forces(traj.eta, traj.eta_d, traj.eta_dd)
+        except PoseError as exc:
+            raise ConfigError(path, "eta", exc.eta, f"{exc.reason} for {ROBOT_FILE}") from None
+        forces = {f"f{i + 1}": f[:, i] for i in range(3)}
+        check_same_columns(path, traj.extra, forces, f"{ROBOT_FILE}'s inverse dynamics")

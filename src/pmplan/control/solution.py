@@ -35,9 +35,9 @@ from pmplan.io.csvfile import read_trajectory
 from pmplan.io.provenance import file_sha256
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory, motion_columns
+from pmplan.planning.chain import chain_to_eta
 from pmplan.planning.collocation import collocation_coefficients, lagrange_matrix
 from pmplan.planning.planner import Result
-from pmplan.planning.points import chain_to_eta as _chain_to_eta
 from pmplan.planning.problem import Problem
 
 __all__ = [
@@ -80,7 +80,7 @@ class CollocationPolynomial:
         n = 3 if problem.path is None else 1
         raw = result.raw
         return cls(
-            tau, np.asarray(raw.X), np.asarray(raw.X_end), float(raw.T), _chain_to_eta(problem, n)
+            tau, np.asarray(raw.X), np.asarray(raw.X_end), float(raw.T), chain_to_eta(problem, n)
         )
 
     @property

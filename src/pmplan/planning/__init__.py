@@ -1,6 +1,7 @@
 """The planner: the optimal control Problem, problem files, the direct-collocation
 transcription (the only code that touches IPOPT), solve and dense verification."""
 
+from pmplan.planning.chain import chain_to_eta
 from pmplan.planning.planner import Result, Verification, solve
 from pmplan.planning.problem import (
     OBJECTIVE_TERMS,
@@ -22,6 +23,7 @@ __all__ = [
     "Result",
     "TranscriptionOptions",
     "Verification",
+    "chain_to_eta",
     "VerifyOptions",
     "load_problem",
     "solve",

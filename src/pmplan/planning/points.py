@@ -1,9 +1,10 @@
 """The model at one point of the NLP, and the scales of its outputs.
 
 ``point_function``: (eta, eta_d, eta_dd) -> forces, q, q_d, margins (from ``robot.fn``);
-``chain_to_eta``: the chain state x (3n,) -> (eta, eta_d, eta_dd) (identity, or a
-path); ``chain_point_functions``: their composition P(x) with its Jacobian and the
-Hessian of mu . P, compiled once (``pmplan.planning.compiled``) and cached.
+``chain_to_eta`` (pmplan.planning.chain, re-exported here): the chain state x (3n,)
+-> (eta, eta_d, eta_dd) (identity, or a path); ``chain_point_functions``: their
+composition P(x) with its Jacobian and the Hessian of mu . P, compiled once
+(``pmplan.planning.compiled``) and cached.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import quintic
+from pmplan.planning.chain import chain_to_eta as chain_to_eta  # re-export
 from pmplan.planning.compiled import compiled
 from pmplan.planning.problem import Problem
 
@@ -40,26 +42,6 @@ def point_function(robot: Robot, extra: ca.Function | None = None) -> ca.Functio
         names += [extra.name_out(i) for i in range(extra.n_out())]
     # The calls are inlined (SX); cse merges what they share (the inverse kinematics).
     return ca.Function("model_point", [e, ed, edd], ca.cse(outs), ["eta", "eta_d", "eta_dd"], names)
-
-
-def chain_to_eta(problem: Problem, n: int) -> ca.Function:
-    """(x (3n,)) -> (eta, eta_d, eta_dd): identity without a path, the path map with one."""
-    x = ca.SX.sym("x", 3 * n)
-    if problem.path is None:
-        return ca.Function(
-            "to_eta", [x], [x[0:3], x[3:6], x[6:9]], ["x"], ["eta", "eta_d", "eta_dd"]
-        )
-    s, s_d, s_dd = x[0], x[1], x[2]
-    eta = problem.path.eta_sx(s)
-    eta_s = ca.jacobian(eta, s)
-    eta_ss = ca.jacobian(eta_s, s)
-    return ca.Function(
-        "to_eta",
-        [x],
-        [eta, eta_s * s_d, eta_s * s_dd + eta_ss * s_d**2],
-        ["x"],
-        ["eta", "eta_d", "eta_dd"],
-    )
 
 
 @dataclass

@@ -18,6 +18,7 @@ import numpy as np
 
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import quintic
+from pmplan.planning.cache import LRUCache, digest
 from pmplan.planning.chain import chain_to_eta as chain_to_eta  # re-export
 from pmplan.planning.compiled import compiled
 from pmplan.planning.problem import Problem
@@ -59,14 +60,21 @@ class ChainPointFunctions:
     P_sx: ca.Function | None = None
 
 
-_CHAIN_CACHE: dict[tuple[str, str, bool], ChainPointFunctions] = {}
+#: Pairs (robot's point function, chain map) whose compiled functions are kept, least
+#: recently used evicted first (pmplan.planning.cache): about 2-3 MB each.
+CHAIN_CACHE_SIZE = 8
+_CHAIN_CACHE: LRUCache[ChainPointFunctions] = LRUCache(CHAIN_CACHE_SIZE)
 
 
 def chain_point_functions(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFunctions:
-    """P, JP, HP of ``pf o to_eta``, compiled (pmplan.planning.compiled), cached per pair."""
-    key = (pf.serialize(), to_eta.serialize(), bool(os.environ.get("PMPLAN_NO_COMPILE")))
-    if key in _CHAIN_CACHE:
-        return _CHAIN_CACHE[key]
+    """P, JP, HP of ``pf o to_eta``, compiled (pmplan.planning.compiled), cached per pair
+    (the last CHAIN_CACHE_SIZE pairs)."""
+    flag = str(bool(os.environ.get("PMPLAN_NO_COMPILE")))
+    key = digest(pf.serialize(), to_eta.serialize(), flag)
+    return _CHAIN_CACHE.get_or_build(key, lambda: _build_chain(pf, to_eta, nx))
+
+
+def _build_chain(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFunctions:
     x = ca.SX.sym("x", nx)
     res = pf(*to_eta(x))
     outs: list[Any] = list(res) if isinstance(res, list | tuple) else [res]
@@ -83,22 +91,18 @@ def chain_point_functions(pf: ca.Function, to_eta: ca.Function, nx: int) -> Chai
     )
     P_sx = P
     P, JP, HP = compiled([P, JP, HP], tag="pm_point")
-    out = ChainPointFunctions(P, JP, HP, k, slices, P_sx)
-    _CHAIN_CACHE[key] = out
-    return out
+    return ChainPointFunctions(P, JP, HP, k, slices, P_sx)
 
 
-_SECOND: dict[str, ca.Function] = {}
+_SECOND: LRUCache[ca.Function] = LRUCache(CHAIN_CACHE_SIZE)
 
 
 def second_order_point(chain: ChainPointFunctions) -> ca.Function:
     """P compiled with its first and second derivatives (for solvers that form the
-    Hessian by CasADi's AD, fatrop), cached per P."""
+    Hessian by CasADi's AD, fatrop), cached per P (the last CHAIN_CACHE_SIZE)."""
     P = chain.P_sx if chain.P_sx is not None else chain.P
-    key = P.serialize()
-    if key not in _SECOND:
-        _SECOND[key] = compiled([P], tag="pm_point2", second_order=True)[0]
-    return _SECOND[key]
+    key = digest(P.serialize(), str(bool(os.environ.get("PMPLAN_NO_COMPILE"))))
+    return _SECOND.get_or_build(key, lambda: compiled([P], tag="pm_point2", second_order=True)[0])
 
 
 def output_scales(pf: ca.Function, problem: Problem, T_ref: float) -> np.ndarray:

@@ -1,0 +1,70 @@
+"""The planner's cache of compiled point functions stays bounded (a design study plans
+for thousands of robots) while a reused robot still hits it (issue 13's loose end)."""
+
+from __future__ import annotations
+
+import gc
+import warnings
+import weakref
+
+import pytest
+from solved import MIN_FORCE
+
+from pmplan.model.params import PhysicalConsistencyWarning
+from pmplan.model.robot import Robot
+from pmplan.planning import chain_to_eta, load_problem, points
+from pmplan.planning.cache import LRUCache
+
+#: a cache this small in the test (the shipped size is points.CHAIN_CACHE_SIZE)
+SIZE = 3
+DESIGNS = 6
+
+
+def test_lru_order():
+    c: LRUCache[int] = LRUCache(2)
+    for k in ("a", "b"):
+        c.get_or_build(k, lambda k=k: ord(k))
+    c.get_or_build("a", lambda: -1)  # a hit: "a" becomes the most recent
+    c.get_or_build("c", lambda: ord("c"))  # evicts "b", the least recent
+    assert "a" in c and "c" in c and "b" not in c, "not least-recently-used eviction"
+    assert (c.hits, c.misses, len(c)) == (1, 3, 2), (c.hits, c.misses, len(c))
+    with pytest.raises(ValueError):
+        LRUCache(0)
+
+
+def test_chain_cache_bounded_and_reused(tmp_path, monkeypatch):
+    monkeypatch.setenv("PMPLAN_NO_COMPILE", "1")  # the cache, not the C compiler
+    monkeypatch.setattr(points, "_CHAIN_CACHE", LRUCache(SIZE))
+    cache = points._CHAIN_CACHE
+    assert points.CHAIN_CACHE_SIZE >= 1
+    (tmp_path / "p.toml").write_text(MIN_FORCE)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        problem = load_problem(tmp_path / "p.toml")
+    base = problem.robot.params
+    to_eta = chain_to_eta(problem, 3)
+
+    def design(k: int) -> Robot:
+        """Design k: the paper robot with another platform mass [kg] (a new Robot)."""
+        platform = base.platform.__class__(
+            **{**base.platform.__dict__, "mass": base.platform.mass * (1 + 0.1 * k)}
+        )
+        return Robot(base.with_changes(platform=platform))
+
+    def chain(k: int) -> points.ChainPointFunctions:
+        return points.chain_point_functions(points.point_function(design(k)), to_eta, 9)
+
+    first = chain(0)
+    evicted = weakref.ref(first)
+    for k in range(1, DESIGNS):
+        chain(k)
+        assert len(cache) <= SIZE, f"after {k + 1} designs the cache holds {len(cache)}"
+    assert cache.misses == DESIGNS and cache.hits == 0, (cache.misses, cache.hits)
+    last = chain(DESIGNS - 1)  # the same design, rebuilt: a hit, the same functions
+    assert cache.hits == 1, "a reused robot missed the cache"
+    assert last is chain(DESIGNS - 1), "a reused robot did not get its cached functions"
+    del first
+    gc.collect()
+    assert evicted() is None, "an evicted design's functions are still held somewhere"
+    again = chain(0)  # evicted long ago: rebuilt
+    assert cache.misses == DESIGNS + 1 and again.m == last.m, "design 0 was not rebuilt"

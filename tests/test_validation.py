@@ -135,6 +135,62 @@ def test_ipopt_options_checked_at_load(tmp_path, capsys, option, reason):
     assert reason in r.err
 
 
+def _ipopt_has(linear_solver: str) -> bool:
+    """Whether this IPOPT can run ``linear_solver`` (a one-variable solve, by CasADi)."""
+    import casadi as ca
+
+    x = ca.MX.sym("x")
+    opts = {"ipopt.linear_solver": linear_solver, "ipopt.print_level": 0, "ipopt.sb": "yes",
+            "print_time": False}  # fmt: skip
+    solver = ca.nlpsol("probe", "ipopt", {"x": x, "f": x**2}, opts)
+    solver(x0=1.0)
+    return bool(solver.stats()["success"])
+
+
+@pytest.mark.parametrize("linear_solver", ["ma27", "mumps"])
+def test_unavailable_linear_solver_fails_at_load(tmp_path, capsys, linear_solver):
+    """IPOPT accepts linear_solver = "ma27" when built and refuses it when it runs (no HSL
+    library here): an error at load, naming the option, whenever IPOPT cannot run it."""
+    p = write(tmp_path, "p.toml", PROBLEM + f'linear_solver = "{linear_solver}"\n')
+    if _ipopt_has(linear_solver):
+        load_problem(p)
+        return
+    err = str(config_error(p, "ipopt.linear_solver"))
+    assert "not available" in err and linear_solver in err, err
+    r = run(["solve", p, "--out", tmp_path / "o"], capsys).check(bad_input=True)
+    assert "linear_solver" in r.err and not (tmp_path / "o").exists(), r.err
+
+
+def test_mumps_is_available():
+    assert _ipopt_has("mumps"), "IPOPT cannot run mumps: the load check would refuse it"
+
+
+FATROP = PROBLEM.replace("intervals = 4", 'intervals = 4\nsolver = "fatrop"')
+
+
+@pytest.mark.parametrize(
+    "option, reason",
+    [
+        ('linear_solver = "mumps"', "not a fatrop option"),  # an IPOPT option, fine there
+        ('hessian_approximation = "limited-memory"', "not a fatrop option"),
+        ("no_such_option = 1", "not a fatrop option"),
+        ("tol = -1", "out of range"),  # fatrop takes it and never converges
+        ('max_iter = "ten"', "wrong type"),
+    ],
+)
+def test_fatrop_options_checked_at_load(tmp_path, option, reason):
+    p = write(tmp_path, "p.toml", FATROP.replace("max_iter = 3", option))
+    err = str(config_error(p, "ipopt." + option.split(" ")[0]))
+    assert reason in err, err
+
+
+def test_fatrop_options_it_knows_load(tmp_path):
+    p = write(tmp_path, "p.toml", FATROP.replace("max_iter = 3", "max_iter = 50\ntol = 1e-8"))
+    problem = load_problem(p)
+    assert problem.transcription.solver == "fatrop"
+    assert problem.transcription.ipopt == {"max_iter": 50, "tol": 1e-8}, problem.transcription
+
+
 @pytest.mark.parametrize("duration", ["5e-324", "1e300", "0.0001", "1e4"])
 def test_duration_out_of_range(tmp_path, duration):
     p = write(tmp_path, "p.toml", PROBLEM.replace("duration = 0.5", f"duration = {duration}"))

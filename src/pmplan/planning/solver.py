@@ -16,6 +16,7 @@ import numpy as np
 
 from pmplan.planning.layout import Block
 from pmplan.planning.points import ChainPointFunctions
+from pmplan.planning.solver_options import FATROP_SHARED as FATROP_SHARED
 from pmplan.planning.solver_options import IPOPT_DEFAULTS as IPOPT_DEFAULTS
 from pmplan.planning.solver_options import effective_ipopt_options
 
@@ -126,11 +127,6 @@ class SolverOutput:
     elapsed: float
 
 
-#: IPOPT options that fatrop takes under the same name (the rest are IPOPT's own).
-FATROP_SHARED = ("tol", "max_iter", "mu_init", "bound_push", "bound_frac",
-                 "acceptable_tol", "warm_start_init_point")  # fmt: skip
-
-
 def run_fatrop(
     nlp: dict[str, ca.MX],
     order: Any,
@@ -142,11 +138,12 @@ def run_fatrop(
     lam_g0: np.ndarray | None = None,
 ) -> SolverOutput:
     """Solve ``nlp`` with fatrop in the stage order ``order`` (pmplan.planning.stages),
-    pmplan's IPOPT defaults where fatrop has the option; results in the original order."""
+    pmplan's IPOPT defaults where fatrop has the option, then the user's options (fatrop's
+    own, checked at load); results in the original order."""
     from pmplan.planning.stages import staged_nlp
 
     fopts: dict[str, Any] = {k: v for k, v in IPOPT_DEFAULTS.items() if k in FATROP_SHARED}
-    fopts.update({k: v for k, v in user.items() if k in FATROP_SHARED})
+    fopts.update(user)  # fatrop's own options, checked at load (solver_options)
     fopts["print_level"] = 5 if verbose else 0
     warm = lam_x0 is not None and lam_g0 is not None
     if warm:

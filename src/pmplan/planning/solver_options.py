@@ -6,6 +6,14 @@ range against its own option list (about 1 ms), and turns the refusal into a
 ``SolverOptionError`` naming the option, its value and what IPOPT accepts. The
 solver's diagnostic text is captured, never printed. Non-finite numbers are refused
 before the solver sees them (IPOPT accepts ``tol = nan`` and then fails).
+
+Two refusals only show when the solver runs, so the check also solves the one-variable
+problem: IPOPT accepts ``linear_solver = "ma27"`` when it is built but returns
+Invalid_Option at the solve when the HSL library is not installed; fatrop checks its
+option names and types only at the solve (of a one-stage problem here). With
+``solver = "fatrop"`` the [ipopt] table must hold fatrop's options: an IPOPT-only one
+(``linear_solver``, ``hessian_approximation``) is an error, not silently dropped, and
+the options fatrop shares with IPOPT (FATROP_SHARED) are held to IPOPT's ranges.
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from typing import Any
 import casadi as ca
 
 __all__ = [
+    "FATROP_SHARED",
     "IPOPT_DEFAULTS",
     "SolverOptionError",
     "check_solver_options",
@@ -38,6 +47,12 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 }
 
 
+#: IPOPT options that fatrop takes under the same name and meaning (checked against
+#: IPOPT's ranges too); pmplan's IPOPT_DEFAULTS among them apply to fatrop.
+FATROP_SHARED = ("tol", "max_iter", "mu_init", "bound_push", "bound_frac",
+                 "acceptable_tol", "warm_start_init_point")  # fmt: skip
+
+
 class SolverOptionError(ValueError):
     """A solver option the solver refuses: key (the option's name), value, reason."""
 
@@ -55,6 +70,13 @@ def _reason(text: str, message: str, name: str) -> str:
     """One line from the solver's diagnostic and CasADi's exception text."""
     if "No such IPOPT option" in message:
         return "not an IPOPT option"
+    if "Fatrop option not supported" in message or "FatropInterface::init" in message:
+        return 'not a fatrop option (solver = "fatrop" takes fatrop\'s options only)'
+    if "Invalid_Option at the solve" in message:
+        return (
+            "not available in this IPOPT (refused when it runs: e.g. a linear solver "
+            "whose library is not installed; mumps is)"
+        )
     if "type mismatch" in message or "is_int()" in message or "is_double()" in message:
         return "the wrong type for this option"
     lines = text.splitlines()
@@ -69,24 +91,49 @@ def _reason(text: str, message: str, name: str) -> str:
     return first or message.strip().splitlines()[-1][:200]
 
 
+def _tiny_nlp(solver: str) -> tuple[dict[str, ca.MX], dict[str, Any], dict[str, Any]]:
+    """A tiny NLP for ``solver`` (for fatrop one stage, x1 = x0 + u0), its options and
+    the arguments of a call."""
+    x0, u0, x1 = ca.MX.sym("x0"), ca.MX.sym("u0"), ca.MX.sym("x1")
+    if solver == "fatrop":
+        nlp = {"x": ca.vertcat(x0, u0, x1), "f": x1**2 + u0**2, "g": x1 - x0 - u0}
+        opts = {"structure_detection": "manual", "N": 1, "nx": [1, 1], "nu": [1, 0],
+                "ng": [0, 0]}  # fmt: skip
+        args = {"x0": 0.0, "lbx": [1.0, -10.0, -10.0], "ubx": [1.0, 10.0, 10.0],
+                "lbg": 0.0, "ubg": 0.0}  # fmt: skip
+        return nlp, opts, args
+    return {"x": x0, "f": x0**2}, {}, {"x0": 1.0}
+
+
 def _try_build(solver: str, options: dict[str, Any]) -> tuple[str, str] | None:
-    """(captured output, exception text) if building a tiny nlpsol fails, else None."""
-    x = ca.MX.sym("x")
-    opts = {f"{solver}.{k}": v for k, v in options.items()}
+    """(captured output, exception text) if building a tiny nlpsol with the options, or
+    solving it, fails (module docstring); else None."""
+    nlp, opts, args = _tiny_nlp(solver)
+    opts = {**opts, "print_time": False}
+    inner: dict[str, Any] = dict(options)
+    inner.setdefault("print_level", 0)
     if solver == "ipopt":
-        opts.setdefault("ipopt.print_level", 0)
-        opts.setdefault("ipopt.sb", "yes")
+        inner.setdefault("sb", "yes")
+    if solver == "fatrop":
+        opts["fatrop"] = inner
+    else:
+        opts.update({f"{solver}.{k}": v for k, v in inner.items()})
     buf = io.StringIO()
     try:
         with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
-            ca.nlpsol("pmplan_option_check", solver, {"x": x, "f": x**2}, opts)
+            fn = ca.nlpsol("pmplan_option_check", solver, nlp, opts)
+            if options:
+                fn(**args)
     except RuntimeError as exc:
         return buf.getvalue(), str(exc)
+    if options and fn.stats().get("return_status") == "Invalid_Option":
+        return buf.getvalue(), "Invalid_Option at the solve"
     return None
 
 
 def check_solver_options(solver: str, options: dict[str, Any]) -> None:
-    """SolverOptionError for the first option ``solver`` (an nlpsol plugin) refuses."""
+    """SolverOptionError for the first option ``solver`` (an nlpsol plugin) refuses
+    (for fatrop also the first shared option outside IPOPT's range)."""
     for key, value in options.items():
         if not isinstance(key, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.]*", key):
             raise SolverOptionError(str(key), value, "not an option name")
@@ -94,6 +141,10 @@ def check_solver_options(solver: str, options: dict[str, Any]) -> None:
             raise SolverOptionError(key, value, "expected a number or a string")
         if isinstance(value, float) and not math.isfinite(value):
             raise SolverOptionError(key, value, "expected a finite number")
+    if solver == "fatrop":
+        shared = {k: v for k, v in options.items() if k in FATROP_SHARED}
+        if shared:
+            check_solver_options("ipopt", shared)
     if _try_build(solver, options) is None:
         return
     for key, value in options.items():  # one at a time: name the option refused

@@ -190,7 +190,7 @@ def _check_transcription(c: _Check, p: Problem) -> None:
     try:
         check_solver_options(solver, options)
     except SolverOptionError as exc:
-        c.fail(f"{solver}.{exc.key}", exc.value, exc.reason)
+        c.fail(f"ipopt.{exc.key}", exc.value, exc.reason)  # the [ipopt] table
 
 
 def _check_path(c: _Check, p: Problem) -> None:

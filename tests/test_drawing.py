@@ -281,3 +281,54 @@ def test_animate_names_the_row_of_a_bad_pose(robot, tmp_path, capsys, kind):
     assert str(csv) in err[0] and f"data row {row}" in err[0], f"file or row not named: {err}"
     assert kind in err[0] and f"{bad[0]:.3g}"[:4] in err[0], f"reason or value missing: {err}"
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def _artist_data(art: dict) -> dict[str, list[np.ndarray]]:
+    """The data each moving artist holds [mm] (and the texts' strings), by part."""
+
+    def arr(a) -> np.ndarray:
+        return np.asarray(a, dtype=float)
+
+    out: dict[str, list] = {}
+    for part in ("links", "joint_axes", "frame", "rails", "workspace"):
+        out[part] = [arr(line.get_data_3d()) for line in art[part]]
+    out["parasitic"] = [arr(art["parasitic"][i].get_data_3d()) for i in (0, 1)]
+    out["parasitic"].append(arr(art["parasitic"][2]._offsets3d))
+    out["joints"] = [arr(sc._offsets3d) for sc in art["joints"]]
+    out["sliders"] = [arr(c._faces) for c in art["sliders"]]
+    out["platform"] = [arr(art["platform"][0]._faces)]
+    out["forces"] = [arr(q._segments3d) for q in art["forces"]]
+    for part in ("joint_texts", "frame_texts", "force_texts"):
+        out[part] = [arr(t.get_position_3d()) for t in art[part]]
+    out["strings"] = [t.get_text() for t in art["texts"]]
+    return out
+
+
+def test_update_mechanism_equals_a_fresh_drawing(robot):
+    """The animation moves the artists of its first frame (update_mechanism) instead of
+    redrawing: at seeded poses they must hold what a fresh draw_mechanism gives them."""
+    from pmplan.plotting.drawing import update_mechanism
+
+    poses = random_poses(robot, 4, seed=7)
+    f = np.random.default_rng(7).uniform(-200.0, 200.0, (4, 3))
+    geoms = mechanism_geometries(robot, poses, f=f, force_scale=1e-4)
+    fig = plt.figure()
+    ax_moved, ax_fresh = (fig.add_subplot(1, 2, k, projection="3d") for k in (1, 2))
+    art = draw_mechanism(ax_moved, geoms[0])
+    for k in (1, 2, 3, 0):
+        update_mechanism(ax_moved, art, geoms[k])
+        ax_fresh.cla()
+        want = _artist_data(draw_mechanism(ax_fresh, geoms[k]))
+        got = _artist_data(art)
+        assert got.keys() == want.keys()
+        assert got["strings"] == want["strings"], f"pose {k}: texts differ"
+        for part in want:
+            if part == "strings":
+                continue
+            assert len(got[part]) == len(want[part]), f"pose {k}: {part} count"
+            for a, b in zip(got[part], want[part], strict=True):
+                np.testing.assert_allclose(
+                    a, b, rtol=0, atol=TOL_ARTIST, err_msg=f"pose {k}: {part} not moved"
+                )
+    assert len(ax_moved.collections) == len(ax_fresh.collections), "arrows pile up"
+    plt.close(fig)

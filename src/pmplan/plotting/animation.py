@@ -20,7 +20,12 @@ from pmplan.errors import ConfigError
 from pmplan.model.geometry import mechanism_geometries
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory
-from pmplan.plotting.drawing import LIMB_COLORS, draw_mechanism, drawing_limits
+from pmplan.plotting.drawing import (
+    LIMB_COLORS,
+    draw_mechanism,
+    drawing_limits,
+    update_mechanism,
+)
 
 __all__ = [
     "VIDEO_SUFFIXES",
@@ -131,10 +136,12 @@ def animate_trajectory(
     if title:
         fig.text(0.01, 0.98, title, fontsize=10, va="top")
 
+    art = draw_mechanism(ax3, geoms[0], limits=lim)
+    ax3.view_init(elev=24, azim=-50)
+
     def draw(k: int) -> None:
-        ax3.cla()
-        draw_mechanism(ax3, geoms[k], limits=lim)
-        ax3.view_init(elev=24, azim=-50)
+        if k:  # the artists moved, not the axes cleared and redrawn (bench_drawing.py)
+            update_mechanism(ax3, art, geoms[k])
         axf.set_title(f"t = {tf[k]:.3f} s", fontsize=9)
         cursor.set_xdata([tf[k], tf[k]])
         for i in range(3):

@@ -17,7 +17,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from pmplan.model.geometry import BOX_FACES, MechanismGeometry
 
-__all__ = ["MM", "draw_mechanism", "drawing_limits", "plot_mechanism"]
+__all__ = ["MM", "draw_mechanism", "drawing_limits", "plot_mechanism", "update_mechanism"]
 
 #: Drawing units per metre (the axes show mm).
 MM = 1e3
@@ -55,7 +55,8 @@ def draw_mechanism(
 ) -> dict[str, list[Any]]:
     """Draw geom on the 3-D axes ax. Returns the artists by part: "rails", "sliders",
     "links", "joints" (scatter per joint, A1..B3 in JOINT_KINDS order), "joint_axes",
-    "platform", "frame", "parasitic", "workspace", "forces", "texts".
+    "platform", "frame", "parasitic", "workspace", "forces", "texts" (all of them; also
+    by kind: "joint_texts", "frame_texts", "force_texts", "pose_text").
 
     limits (3, 2) [mm]: axis limits (default ``drawing_limits(geom)``); labels: the
     joint letters, the force values and the legend.
@@ -68,7 +69,8 @@ def draw_mechanism(
         tip = geom.centre + 0.35 * l3 * geom.frame[:, k]
         art["frame"].append(_segment(ax, np.stack([geom.centre, tip]), color=c, lw=1.6))
         if labels:
-            art["texts"].append(ax.text(*(MM * tip), "uvw"[k], color=c, fontsize=8))
+            art["frame_texts"].append(ax.text(*(MM * tip), "uvw"[k], color=c, fontsize=8))
+            art["texts"].append(art["frame_texts"][-1])
     z_axis = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, geom.centre[2]]])
     art["parasitic"].append(_segment(ax, z_axis, color="k", lw=0.8, ls="--"))
     art["parasitic"].append(
@@ -121,21 +123,21 @@ def _set_axes(
     ax.set_ylabel("Y [mm]", fontsize=8)
     ax.set_zlabel("Z [mm]", fontsize=8)
     ax.tick_params(labelsize=7)
-    x, y = geom.parasitic_xy
-    z, th, ph = geom.eta
-    art["texts"].append(
-        ax.text2D(
-            0.01,
-            0.99,
-            f"z = {MM * z:.1f} mm, theta = {np.degrees(th):.1f} deg, phi = {np.degrees(ph):.1f}"
-            f" deg\nparasitic x = {MM * x:.2f} mm, y = {MM * y:.2f} mm",
-            transform=ax.transAxes,
-            va="top",
-            fontsize=8,
-        )
+    art["pose_text"].append(
+        ax.text2D(0.01, 0.99, _pose_text(geom), transform=ax.transAxes, va="top", fontsize=8)
     )
+    art["texts"].append(art["pose_text"][-1])
     if labels:
         ax.legend(fontsize=6.5, loc="upper right", bbox_to_anchor=(1.02, 1.0), framealpha=0.8)
+
+
+def _pose_text(geom: MechanismGeometry) -> str:
+    x, y = geom.parasitic_xy
+    z, th, ph = geom.eta
+    return (
+        f"z = {MM * z:.1f} mm, theta = {np.degrees(th):.1f} deg, phi = {np.degrees(ph):.1f}"
+        f" deg\nparasitic x = {MM * x:.2f} mm, y = {MM * y:.2f} mm"
+    )
 
 
 _PARTS = (
@@ -150,6 +152,10 @@ _PARTS = (
     "workspace",
     "forces",
     "texts",
+    "joint_texts",
+    "frame_texts",
+    "force_texts",
+    "pose_text",
 )
 
 
@@ -179,7 +185,9 @@ def _draw_joints(
             seg = np.stack([j.position - 0.1 * l3 * a, j.position + 0.1 * l3 * a])
             art["joint_axes"].append(_segment(ax, seg, color="k", lw=1.2))
         if labels:
-            art["texts"].append(ax.text(*(MM * j.position + 3.0), f"{j.kind} {j.name}", fontsize=7))
+            text = ax.text(*(MM * j.position + 3.0), f"{j.kind} {j.name}", fontsize=7)
+            art["joint_texts"].append(text)
+            art["texts"].append(text)
 
 
 def _draw_forces(
@@ -189,20 +197,76 @@ def _draw_forces(
     if geom.force_arrows is None or geom.f is None:
         return
     for i, (tail, head) in enumerate(geom.force_arrows):
-        d = MM * (head - tail)
-        q = ax.quiver(
-            *(MM * tail), *d, color=LIMB_COLORS[i], lw=2.2, arrow_length_ratio=0.25, normalize=False
-        )
-        art["forces"].append(q)
+        art["forces"].append(_arrow(ax, tail, head, i))
         if labels:
-            art["texts"].append(
-                ax.text(
-                    *(MM * head + np.array([0.0, 0.0, -12.0])),
-                    f"f{i + 1} = {geom.f[i]:.1f} N",
-                    color=LIMB_COLORS[i],
-                    fontsize=7.5,
-                )
+            text = ax.text(
+                *(MM * head + FORCE_TEXT_OFFSET),
+                f"f{i + 1} = {geom.f[i]:.1f} N",
+                color=LIMB_COLORS[i],
+                fontsize=7.5,
             )
+            art["force_texts"].append(text)
+            art["texts"].append(text)
+
+
+#: Where a force's value is written, from its arrow's head [mm].
+FORCE_TEXT_OFFSET = np.array([0.0, 0.0, -12.0])
+
+
+def _arrow(ax: Axes3D, tail: np.ndarray, head: np.ndarray, i: int) -> Any:
+    d = MM * (head - tail)
+    return ax.quiver(
+        *(MM * tail), *d, color=LIMB_COLORS[i], lw=2.2, arrow_length_ratio=0.25, normalize=False
+    )
+
+
+def update_mechanism(ax: Axes3D, art: dict[str, list[Any]], geom: MechanismGeometry) -> None:
+    """Move the artists ``art`` of ``draw_mechanism`` (same robot, drawn with labels
+    and forces as before) to the pose of ``geom``, in place: the data each artist gets
+    are those a fresh ``draw_mechanism(ax, geom)`` would give it (rails, workspace and
+    legend are unchanged; the force arrows are redrawn). An animation does this per
+    frame instead of clearing and redrawing the axes (benchmarks/bench_drawing.py)."""
+    l3 = float(np.linalg.norm(geom.links[0, 1] - geom.links[0, 0]))
+    for coll, box in zip(art["sliders"], geom.sliders, strict=True):
+        coll.set_verts([MM * box[list(f)] for f in BOX_FACES])
+    for line, link in zip(art["links"], geom.links, strict=True):
+        _move(line, link)
+    art["platform"][0].set_verts([MM * geom.platform])
+    joints = [j for j in geom.joints if j.kind != "P"]
+    segs = [
+        np.stack([j.position - 0.1 * l3 * a, j.position + 0.1 * l3 * a])
+        for j in joints
+        for a in j.axes
+    ]
+    for line, seg in zip(art["joint_axes"], segs, strict=True):
+        _move(line, seg)
+    for k, j in enumerate(joints):
+        art["joints"][k]._offsets3d = tuple(np.atleast_1d(MM * c) for c in j.position)
+        if art["joint_texts"]:
+            art["joint_texts"][k].set_position_3d(MM * j.position + 3.0)
+    for k, line in enumerate(art["frame"]):
+        tip = geom.centre + 0.35 * l3 * geom.frame[:, k]
+        _move(line, np.stack([geom.centre, tip]))
+        if art["frame_texts"]:
+            art["frame_texts"][k].set_position_3d(MM * tip)
+    _move(art["parasitic"][0], np.array([[0.0, 0.0, 0.0], [0.0, 0.0, geom.centre[2]]]))
+    _move(art["parasitic"][1], geom.parasitic)
+    art["parasitic"][2]._offsets3d = tuple(np.atleast_1d(MM * c) for c in geom.centre)
+    if geom.force_arrows is not None and geom.f is not None:
+        for i, (tail, head) in enumerate(geom.force_arrows):
+            art["forces"][i].remove()
+            art["forces"][i] = _arrow(ax, tail, head, i)
+            if art["force_texts"]:
+                text = art["force_texts"][i]
+                text.set_position_3d(MM * head + FORCE_TEXT_OFFSET)
+                text.set_text(f"f{i + 1} = {geom.f[i]:.1f} N")
+    art["pose_text"][0].set_text(_pose_text(geom))
+
+
+def _move(line: Any, seg: np.ndarray) -> None:
+    """Set a Line3D's data to the polyline seg (k, 3) [m], in mm."""
+    p = MM * np.asarray(seg)
+    line.set_data_3d(p[:, 0], p[:, 1], p[:, 2])
 
 
 def plot_mechanism(

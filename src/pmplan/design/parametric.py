@@ -13,16 +13,13 @@ key order, SI):
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any
-
 import casadi as ca
 import numpy as np
 
 from pmplan.analysis.dme import ROOT_SINGULAR_FRACTION, W_SINGULAR, dme_expressions
 from pmplan.model.dynamics import body_terms, reduced_dynamics, stacked_inverse_dynamics
 from pmplan.model.kinematics import angular_velocity_jacobian, closed_form_pose
-from pmplan.model.params import RobotParams
+from pmplan.model.params import RobotParams, replace_scalars
 from pmplan.model.robot import SINGULAR_RCOND
 
 __all__ = ["ParametricModel", "classify"]
@@ -33,13 +30,7 @@ OK, UNREACHABLE, SINGULAR, BEYOND = 0, 1, 2, 3
 
 def symbolic_params(base: RobotParams, keys: tuple[str, ...], p: ca.SX) -> RobotParams:
     """base with the scalar of each robot-file key (e.g. "geometry.l1") replaced by p[j]."""
-    out = base
-    for j, key in enumerate(keys):
-        section, name = key.split(".")
-        field = "com" if name == "com_from_a" else name
-        part: Any = getattr(out, section)
-        out = dataclasses.replace(out, **{section: dataclasses.replace(part, **{field: p[j]})})
-    return out
+    return replace_scalars(base, keys, p)
 
 
 class ParametricModel:

@@ -18,7 +18,7 @@ import numpy as np
 
 from pmplan.errors import ConfigError
 from pmplan.io.toml import read_toml
-from pmplan.model.params import load_robot_params
+from pmplan.model.params import DESIGN_KEYS, load_robot_params
 from pmplan.model.presets import PRESETS, robot_file
 
 __all__ = [
@@ -29,19 +29,6 @@ __all__ = [
     "flatten",
 ]
 
-#: Robot-file keys a study may vary (scalars the model takes symbolically) and their units.
-DESIGN_KEYS: dict[str, str] = {
-    "geometry.l1": "m",
-    "geometry.l2": "m",
-    "geometry.l3": "m",
-    "geometry.l4": "m",
-    "slider.mass": "kg",
-    "link12.mass": "kg",
-    "link12.com_from_a": "m",
-    "link3.mass": "kg",
-    "link3.com_from_a": "m",
-    "platform.mass": "kg",
-}
 METHODS = ("grid", "lhs", "sobol")
 
 _TOP = {

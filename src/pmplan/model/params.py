@@ -320,3 +320,42 @@ def load_robot_params(path: str | Path, data: dict[str, Any] | None = None) -> R
         name=opt["meta"].get("name", path.stem),
         source=str(path),
     )
+
+
+#: Robot-file keys whose scalars the model takes symbolically (a study varies them, a
+#: problem's [design] optimizes them) and their units.
+DESIGN_KEYS: dict[str, str] = {
+    "geometry.l1": "m",
+    "geometry.l2": "m",
+    "geometry.l3": "m",
+    "geometry.l4": "m",
+    "slider.mass": "kg",
+    "link12.mass": "kg",
+    "link12.com_from_a": "m",
+    "link3.mass": "kg",
+    "link3.com_from_a": "m",
+    "platform.mass": "kg",
+}
+
+
+def replace_scalars(base: RobotParams, keys: tuple[str, ...], values: Any) -> RobotParams:
+    """base with the scalar of each robot-file key (e.g. "geometry.l1", one of
+    DESIGN_KEYS) replaced by values[j]: floats [SI], or CasADi symbols (then the model's
+    expressions are symbolic in them)."""
+    out = base
+    for j, key in enumerate(keys):
+        section, name = key.split(".")
+        field_name = "com" if name == "com_from_a" else name
+        part: Any = getattr(out, section)
+        out = replace(out, **{section: replace(part, **{field_name: values[j]})})
+    return out
+
+
+def scalar_values(params: RobotParams, keys: tuple[str, ...]) -> np.ndarray:
+    """The values (k,) [SI] of the robot-file keys (DESIGN_KEYS) in params."""
+    out = []
+    for key in keys:
+        section, name = key.split(".")
+        part = getattr(params, section)
+        out.append(float(getattr(part, "com" if name == "com_from_a" else name)))
+    return np.asarray(out, float)

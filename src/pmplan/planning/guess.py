@@ -14,7 +14,7 @@ end state exactly: the chain is then integrated exactly, so every equality of th
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,7 +28,8 @@ from pmplan.planning.problem import Problem
 @dataclass(frozen=True)
 class Scales:
     """x (3n,) chain state [SI]; u (n,) jerk; y (m,) model outputs; T_ref [s] the
-    reference duration; f_ref [N] the force scale; dref [-] the deformation scale."""
+    reference duration; f_ref [N] the force scale; dref [-] the deformation scale;
+    p (k,) the design parameters' [SI] (empty without [design])."""
 
     x: np.ndarray
     u: np.ndarray
@@ -36,6 +37,7 @@ class Scales:
     T_ref: float
     f_ref: float
     dref: float
+    p: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def chain_scales(problem: Problem, T_ref: float) -> tuple[np.ndarray, np.ndarray]:
@@ -105,6 +107,9 @@ def fill_bounds(layout: Layout, problem: Problem, sc: Scales) -> tuple[np.ndarra
     for name in ("peak", "dpeak"):
         if name in layout:
             layout.put(lbx, name, 0.0)
+    if problem.design is not None:
+        layout.put(lbx, "design", (problem.design.lower / sc.p)[:, None])
+        layout.put(ubx, "design", (problem.design.upper / sc.p)[:, None])
     return lbx, ubx
 
 
@@ -181,11 +186,14 @@ def complete_guess(
     chain: ChainPointFunctions,
     sc: Scales,
 ) -> None:
-    """Fill the dependent blocks of x0 from its X, X_end: Y = P(x) / y_scale at the
-    points; peak = max |f| / f_ref and dpeak = max |delta| / dref over the points."""
+    """Fill the dependent blocks of x0 from its X, X_end (and design): Y = P(x) / y_scale
+    at the points; peak = max |f| / f_ref and dpeak = max |delta| / dref over the points."""
     X = block_to_states(layout.get(x0, "X") * sc.x[:, None], grid.index.shape[0])
     X_end = layout.get(x0, "X_end").ravel() * sc.x
     Xp = grid.states_np(X, X_end)
+    if "design" in layout:
+        p = layout.get(x0, "design") * sc.p[:, None]
+        Xp = np.vstack([Xp, np.tile(p, (1, Xp.shape[1]))])
     Ysi = np.asarray(chain.P.map(grid.n_pts)(Xp))
     layout.put(x0, "Y", Ysi / sc.y[:, None])
     if "peak" in layout:

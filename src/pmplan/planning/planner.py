@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from pmplan.errors import PoseError, SolveError, VerificationError
+from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory, motion_columns
 from pmplan.planning import warmstart
 from pmplan.planning.collocation import lagrange_matrix
@@ -54,7 +55,9 @@ class Result:
     """A solved (or failed) problem. Units SI; trajectory on the dense grid with the
     columns of ``pmplan solve`` (trajectory.extra holds x, y, q*, q*_d, f*, and the
     deformation deflection1, deflection2 [m], twist1, twist2 [rad]); robot: the robot
-    file it was planned for; raw: the NLP's own solution (for warm starts)."""
+    file it was planned for; raw: the NLP's own solution (for warm starts); design:
+    the optimal design parameters {robot-file key: value [SI]} ([design]; else empty),
+    design_robot: the robot with them (the one the dense verification ran on)."""
 
     name: str
     success: bool
@@ -72,6 +75,8 @@ class Result:
     compatibility: str = "energy"
     raw: RawSolution | None = None
     robot: str = ""
+    design: dict[str, float] = field(default_factory=dict)
+    design_robot: Robot | None = None
 
     @property
     def f(self) -> np.ndarray:
@@ -112,6 +117,7 @@ class Result:
             "solve_time_s": self.solve_time,
             "n_variables": self.n_variables,
             "n_constraints": self.n_constraints,
+            **({"design": dict(self.design)} if self.design else {}),
             "verification": {
                 "passed": v.passed,
                 "max_limit_violation_rel": v.max_limit_violation,
@@ -152,13 +158,13 @@ def dense_samples(
 
 
 def _deformation_columns(
-    problem: Problem, eta: np.ndarray, eta_d: np.ndarray, eta_dd: np.ndarray
+    problem: Problem, robot: Robot, eta: np.ndarray, eta_d: np.ndarray, eta_dd: np.ndarray
 ) -> dict[str, np.ndarray]:
-    """deflection1, deflection2 [m] (along u) and twist1, twist2 [rad] of links 1 and 2,
-    under the problem's compatibility conditions."""
+    """deflection1, deflection2 [m] (along u) and twist1, twist2 [rad] of links 1 and 2
+    of ``robot``, under the problem's compatibility conditions."""
     from pmplan.analysis.reactions import deformation
 
-    d = deformation(problem.robot, eta, eta_d, eta_dd, problem.compatibility)
+    d = deformation(robot, eta, eta_d, eta_dd, problem.compatibility)
     return {
         "deflection1": d.deflection[:, 0],
         "deflection2": d.deflection[:, 1],
@@ -167,10 +173,13 @@ def _deformation_columns(
     }
 
 
-def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verification]:
-    """Re-evaluate the solution with the model on the dense grid."""
+def verify(
+    nlp: CollocationNLP, raw: RawSolution, robot: Robot | None = None
+) -> tuple[Trajectory, Verification]:
+    """Re-evaluate the solution with the model of ``robot`` (default: the problem's; with
+    [design]: the robot of the optimal parameters, ``design_robot``) on the dense grid."""
     problem = nlp.problem
-    robot = problem.robot
+    robot = robot if robot is not None else design_robot(problem, raw)
     lim = problem.limits
     t, eta, eta_d, eta_dd, f_nlp = dense_samples(nlp, raw, problem.verify.refine)
     violations: dict[str, float] = {}
@@ -231,10 +240,18 @@ def verify(nlp: CollocationNLP, raw: RawSolution) -> tuple[Trajectory, Verificat
         and b_err <= 1e-6
     )
     extra = motion_columns(P, q, q_d, f)
-    extra.update(_deformation_columns(problem, eta, eta_d, eta_dd))
+    extra.update(_deformation_columns(problem, robot, eta, eta_d, eta_dd))
     traj = Trajectory(t, eta, eta_d, eta_dd, extra)
     ver = Verification(max_v, worst, fdiff, fdiff / peak, b_err, passed, violations)
     return traj, ver
+
+
+def design_robot(problem: Problem, raw: RawSolution) -> Robot:
+    """The robot of the solution: the problem's, or with [design] the one with the
+    solution's design parameters (raw.design [SI])."""
+    if problem.design is None:
+        return problem.robot
+    return problem.design.robot(problem.robot, raw.design)
 
 
 _SOLVER_NAME = {"ipopt": "IPOPT", "fatrop": "fatrop"}
@@ -325,7 +342,9 @@ def _solve_once(
     else:
         x0, lam_x0, lam_g0 = warmstart.start_point(nlp, ws)
         raw = nlp.solve(verbose, x0, lam_x0, lam_g0, progress)
-    traj, ver = verify(nlp, raw)
+    robot = design_robot(problem, raw)
+    traj, ver = verify(nlp, raw, robot)
+    keys = problem.design.keys if problem.design is not None else ()
     result = Result(
         name=problem.name,
         success=raw.success and ver.passed,
@@ -343,6 +362,8 @@ def _solve_once(
         compatibility=problem.compatibility,
         raw=raw,
         robot=str(problem.robot.params.source),
+        design={k: float(v) for k, v in zip(keys, raw.design, strict=True)},
+        design_robot=robot if problem.design is not None else None,
     )
     if raise_on_failure and not raw.success:
         exc = SolveError(

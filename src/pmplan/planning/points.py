@@ -16,6 +16,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from pmplan.model.dynamics import inverse_3x3, stacked_inverse_dynamics
+from pmplan.model.kinematics import closed_form_pose
+from pmplan.model.params import replace_scalars
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import quintic
 from pmplan.planning.cache import LRUCache, digest
@@ -45,9 +48,27 @@ def point_function(robot: Robot, extra: ca.Function | None = None) -> ca.Functio
     return ca.Function("model_point", [e, ed, edd], ca.cse(outs), ["eta", "eta_d", "eta_dd"], names)
 
 
+def design_point_function(robot: Robot, keys: tuple[str, ...]) -> ca.Function:
+    """``point_function`` symbolic in robot parameters: (eta, eta_d, eta_dd, p (k,)) ->
+    the same outputs, with the robot-file keys (DESIGN_KEYS, e.g. "geometry.l1") set to
+    p [SI] (det_n normalized by the design's own l3)."""
+    e, ed, edd = (ca.SX.sym(n, 3) for n in ("eta", "eta_d", "eta_dd"))
+    p = ca.SX.sym("p", len(keys))
+    sp = replace_scalars(robot.params, keys, p)
+    pose = closed_form_pose(e, sp)
+    J_q = ca.jacobian(pose.q, e)
+    det_Jq = inverse_3x3(J_q)[1]
+    f = stacked_inverse_dynamics(pose, e, ed, edd, sp)
+    outs = [f, pose.q, J_q @ ed, pose.reach_margin, det_Jq / sp.geometry.l3**2]
+    names = ["f", "q", "q_d", "reach_margin", "det_n"]
+    return ca.Function("model_point_design", [e, ed, edd, p], ca.cse(outs),
+                       ["eta", "eta_d", "eta_dd", "p"], names)  # fmt: skip
+
+
 @dataclass
 class ChainPointFunctions:
-    """The model at one point as a function of the chain state x (3n,):
+    """The model at one point as a function of the chain state x (3n,) (with [design]:
+    z = (x, p) (3n + k,), the design parameters p [SI] appended):
     P: x -> y (m,), the point function's outputs stacked (rows by ``slices``);
     JP: x -> dy/dx (m, 3n); HP: (x, mu (m,)) -> d^2(mu . y)/dx^2 (3n, 3n);
     P_sx: P before compiling (see ``second_order_point``)."""
@@ -68,15 +89,17 @@ _CHAIN_CACHE: LRUCache[ChainPointFunctions] = LRUCache(CHAIN_CACHE_SIZE)
 
 def chain_point_functions(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFunctions:
     """P, JP, HP of ``pf o to_eta``, compiled (pmplan.planning.compiled), cached per pair
-    (the last CHAIN_CACHE_SIZE pairs)."""
+    (the last CHAIN_CACHE_SIZE pairs). A design point function (a 4th input p (k,))
+    gives them of z = (x, p) (nx + k,)."""
     flag = str(bool(os.environ.get("PMPLAN_NO_COMPILE")))
     key = digest(pf.serialize(), to_eta.serialize(), flag)
     return _CHAIN_CACHE.get_or_build(key, lambda: _build_chain(pf, to_eta, nx))
 
 
 def _build_chain(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFunctions:
-    x = ca.SX.sym("x", nx)
-    res = pf(*to_eta(x))
+    n_p = pf.size1_in(3) if pf.n_in() == 4 else 0
+    x = ca.SX.sym("x", nx + n_p)
+    res = pf(*to_eta(x[:nx]), x[nx:]) if n_p else pf(*to_eta(x))
     outs: list[Any] = list(res) if isinstance(res, list | tuple) else [res]
     slices, k = {}, 0
     for i, o in enumerate(outs):

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from pmplan.model.params import replace_scalars, scalar_values
 from pmplan.model.robot import Robot
 
 #: Objective terms and what each integrates or bounds (all SI).
@@ -114,6 +115,35 @@ class VerifyOptions:
 
 
 @dataclass(frozen=True)
+class Design:
+    """Robot parameters optimized beside the trajectory (co-design): keys, robot-file
+    keys (``pmplan.model.params.DESIGN_KEYS``, e.g. "geometry.l1"); lower, upper (k,)
+    their bounds [SI: m, kg]; guess (k,) the starting values (None: the robot's own,
+    clipped into the bounds)."""
+
+    keys: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    guess: np.ndarray | None = None
+
+    def start(self, robot: Robot) -> np.ndarray:
+        """The starting values (k,) [SI]: guess, or the robot's within the bounds."""
+        g = scalar_values(robot.params, self.keys) if self.guess is None else self.guess
+        return np.clip(np.asarray(g, float), self.lower, self.upper)
+
+    def scale(self) -> np.ndarray:
+        """The scale (k,) [SI] of each parameter in the NLP: max(|lower|, |upper|)."""
+        return np.maximum(np.abs(self.lower), np.abs(self.upper))
+
+    def robot(self, base: Robot, values: np.ndarray) -> Robot:
+        """The robot of ``base`` with the parameters set to values (k,) [SI]."""
+        params = replace_scalars(base.params, self.keys, [float(v) for v in values])
+        label = ", ".join(f"{k} = {float(v):.6g}" for k, v in zip(self.keys, values, strict=True))
+        source = f"{base.params.source} [design: {label}]"
+        return Robot(params.with_changes(name=f"{base.params.name}_codesign", source=source))
+
+
+@dataclass(frozen=True)
 class Problem:
     """A trajectory-optimization problem for one robot.
 
@@ -124,7 +154,8 @@ class Problem:
     compatibility: how the deformation objectives settle the over-constraint
     ("energy", regular everywhere, or "paper", eqs. 42-43; see pmplan.analysis.reactions);
     initial_guess: a result directory or trajectory CSV to warm-start from (None: the
-    quintic; see pmplan.planning.warmstart).
+    quintic; see pmplan.planning.warmstart); design: robot parameters optimized beside
+    the trajectory (None: the robot as given).
     Validated on construction (``pmplan.planning.validate``): a bad value raises ConfigError.
     """
 
@@ -143,6 +174,7 @@ class Problem:
     name: str = "problem"
     source: str = "<memory>"
     initial_guess: str | None = None
+    design: Design | None = None
 
     def __post_init__(self) -> None:
         """Validate on construction (also after dataclasses.replace): ConfigError naming

@@ -23,6 +23,7 @@ from pmplan.model.robot import Robot
 from pmplan.planning.problem import (
     OBJECTIVE_TERMS,
     BoundaryState,
+    Design,
     Horizon,
     Limits,
     Problem,
@@ -32,7 +33,7 @@ from pmplan.planning.problem import (
 from pmplan.planning.validate import MIN_INTERVALS, check_trajectory_poses
 
 _TOP = {"robot", "name", "description", "horizon", "start", "end", "objective", "limits",
-        "transcription", "ipopt", "verify", "path", "initial_guess"}  # fmt: skip
+        "transcription", "ipopt", "verify", "path", "initial_guess", "design"}  # fmt: skip
 _SECTIONS = {
     "horizon": {"duration", "lower", "upper", "guess"},
     "start": {"eta", "eta_d", "eta_dd"},
@@ -158,7 +159,24 @@ def load_problem(path: str | Path) -> Problem:
         name=name,
         source=str(path),
         initial_guess=_initial_guess(rd, rd.table(data, "initial_guess"), path),
+        design=_design(rd, data.get("design")),
     )
+
+
+def _design(rd: _Reader, t: Any) -> Design | None:
+    """[design]: robot-file key = [lower, upper] [SI] (keys and ranges checked by the
+    Problem: pmplan.planning.validate)."""
+    if t is None:
+        return None
+    if not isinstance(t, dict):
+        rd.fail("design", t, "expected a table of robot-file key = [lower, upper]")
+    bounds = []
+    for key, value in t.items():
+        if not isinstance(value, list) or len(value) != 2:
+            rd.fail(f'design."{key}"', value, "expected [lower, upper] (SI: m, kg)")
+        bounds.append([rd.number(f'design."{key}"', v) for v in value])
+    arr = np.asarray(bounds, float).reshape(-1, 2)
+    return Design(tuple(t), arr[:, 0], arr[:, 1])
 
 
 def _robot(rd: _Reader, data: dict[str, Any], path: Path) -> Robot:

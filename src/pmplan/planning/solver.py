@@ -27,7 +27,7 @@ class RawSolution:
     U: (n_u, N) jerks; T [s]; points: the model's outputs at the NLP's points;
     w, lam_x (n_variables,), lam_g (n_constraints,): the scaled primal and dual
     solution, signature: the NLP's layout, term_refs: its objective's normalization
-    (for warm starts)."""
+    (for warm starts); design (k,): the design parameters [SI] ([design]; else empty)."""
 
     success: bool
     status: str
@@ -46,6 +46,7 @@ class RawSolution:
     lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
     signature: tuple[Any, ...] = ()
     term_refs: dict[str, float] = field(default_factory=dict)
+    design: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def ipopt_options(
@@ -81,7 +82,8 @@ def lifted_derivatives(
     y_scale: np.ndarray,
 ) -> dict[str, ca.Function]:
     """jac_g and hess_lag for nlpsol. g_other: the constraints before the lifted block
-    (the rows of g after them are Y - P(Xp) / y_scale, Y: ``y_block`` of w)."""
+    (the rows of g after them are Y - P(Xp) / y_scale, Y: ``y_block`` of w); Xp: P's
+    inputs at the points, linear in w (the chain states, and the design parameters)."""
     w, g = nlp["x"], nlp["g"]
     n_other = g_other.numel()
     nx, n_pts = Xp.shape

@@ -38,6 +38,7 @@ from pmplan.planning.points import (
     ChainPointFunctions,
     chain_point_functions,
     chain_to_eta,
+    design_point_function,
     force_ref,
     output_scales,
     point_function,
@@ -155,6 +156,7 @@ class CollocationNLP:
             for i in range(self.unpack.n_out() - 4)
         }
         term_values = points.pop("terms").ravel()
+        design = points.pop("design").ravel() if "design" in points else np.zeros(0)
         terms = {name: float(term_values[i]) for i, name in enumerate(self.term_refs)}
         return RawSolution(
             success=bool(stats.get("success", False)),
@@ -174,6 +176,7 @@ class CollocationNLP:
             lam_g=np.asarray(lam_g, float).copy(),
             signature=self.signature(),
             term_refs=dict(self.term_refs),
+            design=design,
         )
 
     def signature(self) -> tuple[Any, ...]:
@@ -195,6 +198,8 @@ def make_layout(problem: Problem, nx: int, n: int, m: int, grid: PointGrid) -> L
     lay.add("X", nx, N * (d + 1), "chain states at (k, tau_j), column k (d+1) + j")
     lay.add("X_end", nx, 1, "the final chain state")
     lay.add("U", n, N, "the jerk on each interval")
+    if problem.design is not None:
+        lay.add("design", len(problem.design.keys), 1, "design parameters / p_scale ([design])")
     # fatrop: the epigraph variables as per-stage copies tied stage to stage
     copies = N + 1 if problem.transcription.solver == "fatrop" else 1
     if problem.objective.get("force_peak", 0):
@@ -213,7 +218,11 @@ def _setup(problem: Problem, extra: ca.Function | None) -> dict[str, Any]:
     wants_def = any(problem.objective.get(k, 0) for k in ("deformation_l2", "deformation_peak"))
     if wants_def and extra is None:
         raise ValueError("deformation objectives need the deformation point function")
-    pf = point_function(problem.robot, extra if wants_def else None)
+    design = problem.design
+    if design is not None:
+        pf = design_point_function(problem.robot, design.keys)
+    else:
+        pf = point_function(problem.robot, extra if wants_def else None)
     to_eta = chain_to_eta(problem, n)
     chain = chain_point_functions(pf, to_eta, 3 * n)
     midpoints = opt.check_midpoints and (
@@ -226,8 +235,9 @@ def _setup(problem: Problem, extra: ca.Function | None) -> dict[str, Any]:
     if wants_def and extra is not None:
         compat0 = float(extra(*start_state(problem))[1])
         dref = max(float(np.max(np.abs(quintic_outputs(problem, extra)))), 1e-9)
+    p_scale = design.scale() if design is not None else np.zeros(0)
     sc = gs.Scales(x_scale, u_scale, output_scales(pf, problem, T_ref), T_ref,
-                   force_ref(problem), dref)  # fmt: skip
+                   force_ref(problem), dref, p_scale)  # fmt: skip
     return dict(tau=tau, C=C, D=D, quad=quad, n=n, to_eta=to_eta, chain=chain, grid=grid,
                 sc=sc, compat0=compat0)  # fmt: skip
 
@@ -260,6 +270,8 @@ def build(
     Xp = grid.states(X, X_end)
     E, Ed, Edd = s["to_eta"].map(grid.n_pts)(Xp)
     Y = ca.repmat(ca.DM(sc.y), 1, grid.n_pts) * lay.view(w, "Y")
+    p_si = ca.DM(sc.p) * lay.view(w, "design") if "design" in lay else ca.MX.zeros(0)
+    Zp = ca.vertcat(Xp, ca.repmat(p_si, 1, grid.n_pts)) if "design" in lay else Xp
     pts = {name: Y[sl, :] for name, sl in chain.slices.items()}
 
     cons = Constraints()
@@ -283,7 +295,7 @@ def build(
     g_other = cons.g()
     fatrop = problem.transcription.solver == "fatrop"
     P = second_order_point(chain) if fatrop else chain.P  # fatrop: CasADi's AD throughout
-    lifted = lay.view(w, "Y") - P.map(grid.n_pts)(Xp) / ca.repmat(ca.DM(sc.y), 1, grid.n_pts)
+    lifted = lay.view(w, "Y") - P.map(grid.n_pts)(Zp) / ca.repmat(ca.DM(sc.y), 1, grid.n_pts)
     cons.add("lifted", lifted, 0.0, 0.0, "Y - P(x) / y_scale")
 
     x0 = initial_guess(problem, lay, grid, chain, sc, s["tau"], n)
@@ -293,8 +305,11 @@ def build(
     fixed_refs = {"force_peak": sc.f_ref, "deformation_peak": sc.dref, **(term_refs or {})}
     J, term_refs = normalized_objective(problem, terms, values0, fixed_refs)
     point_names = ["E", "Ed", "Edd", *pts]
-    unpack = ca.Function("unpack", [w], [T, Xb, X_end, U, E, Ed, Edd, *pts.values(), term_vec],
-                         ["w"], ["T", "X", "X_end", "U", *point_names, "terms"])  # fmt: skip
+    tail, tail_names = ([p_si], ["design"]) if "design" in lay else ([], [])
+    unpack = ca.Function("unpack", [w], [T, Xb, X_end, U, E, Ed, Edd, *pts.values(), term_vec,
+                                         *tail],
+                         ["w"], ["T", "X", "X_end", "U", *point_names, "terms",
+                                 *tail_names])  # fmt: skip
     nlp = {"x": w, "f": J, "g": cons.g()}
     lbg, ubg = cons.bounds()
     out = CollocationNLP(
@@ -302,7 +317,7 @@ def build(
         tau=s["tau"], n_chain=n, to_eta=s["to_eta"], term_refs=term_refs,
         build_time=time.perf_counter() - t_start, ipopt_options=dict(problem.transcription.ipopt),
         layout=lay, constraints=cons.layout, grid=grid, scales=sc, chain=chain,
-        derivatives={} if fatrop else lifted_derivatives(nlp, g_other, chain, Xp, lay["Y"], sc.y),
+        derivatives={} if fatrop else lifted_derivatives(nlp, g_other, chain, Zp, lay["Y"], sc.y),
     )  # fmt: skip
     if fatrop:
         check_stages(out)
@@ -329,7 +344,8 @@ def initial_guess(
     n: int,
 ) -> np.ndarray:
     """x0 (size,): H = 1, the chain guess (``guess.chain_guess``) over T_ref (within
-    the state bounds), and the dependent blocks (``guess.complete_guess``)."""
+    the state bounds), the design's start values, and the dependent blocks
+    (``guess.complete_guess``)."""
     x0 = lay.vector()
     if "H" in lay:
         lay.put(x0, "H", 1.0)
@@ -340,5 +356,7 @@ def initial_guess(
     _, x_final = gs.boundary_states(problem)
     lay.put(x0, "X_end", (x_final / sc.x)[:, None])
     lay.put(x0, "U", U / sc.u[:, None])
+    if problem.design is not None:
+        lay.put(x0, "design", (problem.design.start(problem.robot) / sc.p)[:, None])
     gs.complete_guess(lay, x0, grid, chain, sc)
     return x0

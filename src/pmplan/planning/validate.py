@@ -120,6 +120,43 @@ def validate_problem(p: Problem) -> None:
         _check_pose(c, p, which)
     _check_static_forces(c, p)
     _check_compatibility(c, p)
+    _check_design(c, p)
+
+
+def _check_design(c: _Check, p: Problem) -> None:
+    """[design]: known keys (DESIGN_KEYS), each once, lower < upper within the robot
+    file's range, a guess within the bounds; solvers and objectives that cannot take it
+    refused."""
+    from pmplan.model.params import DESIGN_KEYS, RANGES
+
+    d = p.design
+    if d is None:
+        return
+    if not d.keys:
+        c.fail("design", {}, "expected at least one robot-file key = [lower, upper]")
+    k = len(d.keys)
+    for name in ("lower", "upper"):
+        if np.asarray(getattr(d, name), float).shape != (k,):
+            c.fail(f"design.{name}", getattr(d, name), f"expected {k} numbers (one per key)")
+    if d.guess is not None and np.asarray(d.guess, float).shape != (k,):
+        c.fail("design.guess", d.guess, f"expected {k} numbers (one per key)")
+    for j, key in enumerate(d.keys):
+        if key not in DESIGN_KEYS:
+            c.fail(f"design.{key}", key, f"unknown design key (known: {', '.join(DESIGN_KEYS)})")
+        if key in d.keys[:j]:
+            c.fail(f"design.{key}", key, "given twice")
+        lo_r, hi_r, unit = RANGES["length" if DESIGN_KEYS[key] == "m" else "mass"]
+        lo = c.number(f'design."{key}"[0]', d.lower[j], lo=lo_r, hi=hi_r)
+        hi = c.number(f'design."{key}"[1]', d.upper[j], lo=lo_r, hi=hi_r)
+        if not lo < hi:
+            c.fail(f'design."{key}"', [lo, hi], f"expected [lower, upper] [{unit}], lower < upper")
+        if d.guess is not None:
+            c.number(f"design.guess ({key})", d.guess[j], lo=lo, hi=hi)
+    if p.transcription.solver == "fatrop":
+        c.fail("transcription.solver", "fatrop", "[design] couples every stage: use ipopt")
+    for term in ("deformation_l2", "deformation_peak"):
+        if p.objective.get(term, 0):
+            c.fail(f"objective.{term}", p.objective[term], "not available with [design]")
 
 
 def _check_horizon(c: _Check, p: Problem) -> None:

@@ -155,6 +155,8 @@ def sampled_guess(nlp: CollocationNLP, tr: Trajectory) -> np.ndarray:
     x0 = lay.vector()
     if "H" in lay:
         lay.put(x0, "H", T / sc.T_ref)
+    if "design" in lay:  # the design parameters start where the built guess does
+        lay.put(x0, "design", lay.get(nlp.x0, "design"))
 
     def sample(times: np.ndarray) -> np.ndarray:
         """The chain state (9, len(times)) at new times [s]."""

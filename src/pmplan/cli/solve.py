@@ -51,14 +51,17 @@ def write_result(
     result: Result, problem: Problem, out: Path, force: bool, verbose: bool = False
 ) -> None:
     """trajectory.csv, summary.json, solution.png, solution.npz (the collocation
-    polynomials) and robot.toml into ``out`` (atomically); summary.json records the
-    provenance (versions, effective IPOPT options, input files' sha256)."""
+    polynomials) and robot.toml (with [design]: the optimal robot) into ``out``
+    (atomically); summary.json records the provenance (versions, effective IPOPT
+    options, input files' sha256) and, with [design], the optimal parameters."""
     from pmplan.control.solution import write_solution
     from pmplan.plotting import plot_solution, save_figure
 
     with atomic_output_dir(out, force) as tmp:
         write_csv(tmp / "trajectory.csv", result.trajectory.columns())
         write_solution(tmp, result, problem)  # solution.npz, robot.toml: pmplan.load_result
+        if result.design:  # co-design: robot.toml is the optimal robot, ready for pmplan solve
+            _write_design_robot(tmp / "robot.toml", result, problem)
         summary = result.summary()
         summary["problem_file"] = problem.source
         summary["robot_file"] = problem.robot.params.source
@@ -73,6 +76,19 @@ def write_result(
         )
         fig = plot_solution(result.trajectory, problem.limits, title=problem.name)
         save_figure(fig, tmp / "solution.png")
+
+
+def _write_design_robot(path: Path, result: Result, problem: Problem) -> None:
+    """The base robot file with the optimal design parameters, as a robot file at path."""
+    from pmplan.design.robot_file import robot_data_with, write_robot_file
+
+    base = problem.robot.params
+    data = robot_data_with(base.source, result.design, f"{base.name}_{problem.name}")
+    values = ", ".join(f"{k} = {v!r}" for k, v in result.design.items())
+    data["meta"]["description"] = (
+        f"optimal design of {problem.source} (duration {result.duration:.6g} s): {values}"
+    )
+    write_robot_file(path, data, f"Co-design optimum of {problem.name}: {values}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -106,5 +122,8 @@ def _run(args: argparse.Namespace) -> int:
         f"{v.max_limit_violation:.2e} ({v.worst_limit}), "
         f"force difference {v.force_difference:.3g} N"
     )
+    if result.design:
+        values = ", ".join(f"{k} = {x:.6g}" for k, x in result.design.items())
+        print(f"  optimal design (SI): {values}; robot.toml is that robot")
     print(f"wrote {out}/trajectory.csv, summary.json, solution.png, solution.npz")
     return 0

@@ -11,9 +11,10 @@ import os
 from pathlib import Path
 from typing import Any
 
+from pmplan.io.toml import read_toml
 from pmplan.model.params import load_robot_params
 
-__all__ = ["dumps_robot", "write_robot_file"]
+__all__ = ["dumps_robot", "robot_data_with", "write_robot_file"]
 
 
 def _value(v: Any) -> str:
@@ -54,3 +55,14 @@ def write_robot_file(path: str | Path, data: dict[str, Any], header: str = "") -
         raise
     os.replace(tmp, path)
     return path
+
+
+def robot_data_with(base_file: str | Path, values: dict[str, float], name: str) -> dict[str, Any]:
+    """The robot table of ``base_file`` with each robot-file key ("geometry.l1", ...) set to
+    its value [SI] and [meta] name = name (a robot file's data for ``write_robot_file``)."""
+    data = read_toml(Path(base_file), "robot")
+    for key, value in values.items():
+        section, field = key.split(".")
+        data.setdefault(section, {})[field] = float(value)
+    data.setdefault("meta", {})["name"] = name
+    return data

@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from pmplan.errors import PoseError, SolveError, VerificationError
+from pmplan.model.params import DESIGN_KEYS
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory, motion_columns
 from pmplan.planning import warmstart
@@ -117,7 +118,7 @@ class Result:
             "solve_time_s": self.solve_time,
             "n_variables": self.n_variables,
             "n_constraints": self.n_constraints,
-            **({"design": dict(self.design)} if self.design else {}),
+            **(self._design_summary() if self.design else {}),
             "verification": {
                 "passed": v.passed,
                 "max_limit_violation_rel": v.max_limit_violation,
@@ -127,6 +128,15 @@ class Result:
                 "boundary_error": v.boundary_error,
                 "violations_rel": v.violations,
             },
+        }
+
+
+    def _design_summary(self) -> dict[str, Any]:
+        """summary.json's design (robot-file key: optimal value [SI]) and its units."""
+        return {
+            "design": dict(self.design),
+            "design_units": {k: DESIGN_KEYS[k] for k in self.design},
+            "design_robot": str(self.design_robot.params.source) if self.design_robot else "",
         }
 
 

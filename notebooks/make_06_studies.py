@@ -83,14 +83,57 @@ print("robot files:", summary["pareto"]["robot_files"][:3], "...")""",
     ),
     (
         "md",
-        """## Co-design (not built yet)
+        """## Co-design
 
-Making l1..l4 decision variables of the OCP needs the planner's point function to take
-the parameter vector as an input (the model is already symbolic in it: the parametric
-Functions used above), the parameters in the NLP's variable layout with their bounds,
-and the verification re-run on the optimal robot. The transcription is being
-restructured; the sweep above is the reference such a co-design run will be checked
-against.""",
+`problems/codesign_min_time.toml` declares `[design]`: l1 and l3 (each within +-15 % of
+the paper's) become decision variables of the OCP beside the motion, minimum time at
+|f_i| <= 300 N with the reachability and singularity margins held at every point. One
+NLP (two more variables than the fixed-design one, the same constraints); the dense
+verification runs on the robot with the optimal values. Compared here with the same
+problem solved for the paper's design and for a coarse 3 x 3 grid of fixed designs
+(`benchmarks/bench_codesign.py` does a fine grid).""",
+    ),
+    (
+        "code",
+        """import dataclasses
+import time
+
+from pmplan.errors import ConfigError
+from pmplan.model.params import scalar_values
+from pmplan.planning.planner import solve
+from pmplan.planning.problem_file import load_problem
+
+problem = load_problem("../problems/codesign_min_time.toml")
+t0 = time.perf_counter()
+co = solve(problem)
+t_co = time.perf_counter() - t0
+print(f"co-design: T = {co.duration:.5f} s at {co.design} ({t_co:.1f} s, "
+      f"verified on {co.design_robot.params.name}: {co.verification.passed})")
+
+def fixed_T(values):
+    p = dataclasses.replace(problem, robot=problem.design.robot(problem.robot, values),
+                            design=None)
+    try:
+        r = solve(p, raise_on_failure=False)
+    except ConfigError:  # a boundary pose out of reach for this design
+        return np.nan
+    return r.duration if r.success else np.nan
+
+d = problem.design
+paper = scalar_values(problem.robot.params, d.keys)
+print(f"paper's design {paper}: T = {fixed_T(paper):.5f} s")
+l1s, l3s = (np.linspace(lo, hi, 3) for lo, hi in zip(d.lower, d.upper))
+t0 = time.perf_counter()
+T = np.array([[fixed_T(np.array([a, b])) for b in l3s] for a in l1s])
+print(f"3 x 3 grid ({time.perf_counter() - t0:.1f} s): best T = {np.nanmin(T):.5f} s")
+fig, ax = plt.subplots()
+m = ax.pcolormesh(l3s * 1e3, l1s * 1e3, T, shading="nearest")
+fig.colorbar(m, label="minimum time T [s]")
+ax.plot(co.design["geometry.l3"] * 1e3, co.design["geometry.l1"] * 1e3, "r*", ms=14,
+        label="co-design optimum")
+ax.plot(paper[1] * 1e3, paper[0] * 1e3, "wo", label="paper")
+ax.set(xlabel="l3 [mm]", ylabel="l1 [mm]")
+ax.legend()""",
     ),
 ]
 

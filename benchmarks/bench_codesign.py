@@ -6,12 +6,13 @@ over l1 and l3 (each within +-15 % of the paper's). Printed side by side:
 - the co-design solve (one NLP over the motion and the 2 parameters): wall time (build +
   solve, median of --repeat runs after a warm-up that fills the compile cache),
   iterations, time per iteration, its optimum T* and design p*;
-- the fixed-design solves of the same problem on an n x n grid of (l1, l3) (serial, one
-  process: the same cores as the co-design): total wall time, the best design and its T;
+- the fixed-design solves of the same problem on an n x n grid of (l1, l3) over the
+  bounds, then on an n x n grid over the coarse cells around its best (serial, one
+  process: the same cores as the co-design): wall time, the best design and its T;
   designs the problem refuses (a boundary pose unreachable within the margins) or that
   fail count as infeasible;
-- the ratio of costs (co-design / grid), T* against the grid's best (relative), and the
-  figure gained over the paper's design: (T_paper - T*) / T_paper;
+- the ratios of costs (co-design / grid), T* against each grid's best (relative), and
+  the figure gained over the paper's design: (T_paper - T*) / T_paper;
 - the per-iteration cost of the co-design NLP (exact Hessian including p) against the
   fixed-design NLP at the paper's values.
 
@@ -58,6 +59,26 @@ def timed(problem: Problem) -> tuple[Result | None, float]:
     return (r if r.success else None), time.perf_counter() - t0
 
 
+class Grid:
+    """n x n sweeps of fixed designs: the best duration [s] and design so far, the wall
+    time [s] spent, the number of feasible designs."""
+
+    def __init__(self, problem: Problem, n: int) -> None:
+        self.problem, self.n = problem, n
+        self.best, self.best_p, self.time, self.feasible = np.inf, np.zeros(2), 0.0, 0
+
+    def sweep(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Solve the n x n grid over [lower, upper] (2,) [SI]."""
+        for x in np.linspace(lower[0], upper[0], self.n):
+            for y in np.linspace(lower[1], upper[1], self.n):
+                r, t = timed(fixed(self.problem, np.array([x, y])))
+                self.time += t
+                if r is not None:
+                    self.feasible += 1
+                    if r.duration < self.best:
+                        self.best, self.best_p = r.duration, np.array([x, y])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grid", type=int, default=9, help="grid points per parameter")
@@ -84,16 +105,12 @@ def main() -> None:
     paper_time = statistics.median(t for _, t in paper_runs)
     assert paper is not None, "the paper's design failed"
 
-    best, best_p, grid_time, feasible = np.inf, paper_values, 0.0, 0
-    axes = [np.linspace(lo, hi, a.grid) for lo, hi in zip(d.lower, d.upper, strict=True)]
-    for x in axes[0]:
-        for y in axes[1]:
-            r, t = timed(fixed(problem, np.array([x, y])))
-            grid_time += t
-            if r is not None:
-                feasible += 1
-                if r.duration < best:
-                    best, best_p = r.duration, np.array([x, y])
+    grid = Grid(problem, a.grid)
+    grid.sweep(d.lower, d.upper)
+    coarse, coarse_p, coarse_time = grid.best, grid.best_p, grid.time
+    step = (d.upper - d.lower) / (a.grid - 1)
+    grid.sweep(np.maximum(coarse_p - step, d.lower), np.minimum(coarse_p + step, d.upper))
+    best, best_p, grid_time, feasible = grid.best, grid.best_p, grid.time, grid.feasible
 
     def per_iter(r: Result, t: float) -> float:
         return 1e3 * t / max(r.iterations, 1)
@@ -106,14 +123,18 @@ def main() -> None:
           f"{per_iter(co, co_time):10.1f}{co.duration:10.5f}")  # fmt: skip
     print(f"{'fixed, paper design (median)':32s}{paper_time:10.2f}{paper.iterations:12d}"
           f"{per_iter(paper, paper_time):10.1f}{paper.duration:10.5f}")  # fmt: skip
-    print(f"{f'fixed, {a.grid}x{a.grid} grid (sum)':32s}{grid_time:10.2f}{'':12s}{'':10s}"
+    print(f"{f'fixed, {a.grid}x{a.grid} grid (sum)':32s}{coarse_time:10.2f}{'':12s}{'':10s}"
+          f"{coarse:10.5f}")  # fmt: skip
+    print(f"{'  + refined around its best':32s}{grid_time:10.2f}{'':12s}{'':10s}"
           f"{best:10.5f}")  # fmt: skip
     print(
         f"  co-design p* = {np.round(p_star, 6).tolist()} m, grid best at "
-        f"{np.round(best_p, 6).tolist()} m ({feasible} of {a.grid**2} designs feasible)"
+        f"{np.round(best_p, 6).tolist()} m ({feasible} of {2 * a.grid**2} designs feasible)"
     )
-    print(f"  cost ratio co-design / grid      {co_time / grid_time:.3f}")
-    print(f"  T* vs grid best (relative)       {(co.duration - best) / best:+.4f}")
+    print(f"  cost ratio co-design / coarse grid   {co_time / coarse_time:.3f}")
+    print(f"  T* vs coarse grid best (relative)    {(co.duration - coarse) / coarse:+.4f}")
+    print(f"  cost ratio co-design / both grids    {co_time / grid_time:.3f}")
+    print(f"  T* vs refined grid best (relative)   {(co.duration - best) / best:+.4f}")
     gain = (paper.duration - co.duration) / paper.duration
     print(f"  gain over the paper's design     {gain:.4f} "
           f"({paper.duration:.5f} s -> {co.duration:.5f} s)")  # fmt: skip

@@ -183,24 +183,45 @@ def test_codesign_no_worse_than_the_paper_and_a_small_grid(
     )
 
 
+def grid_best(
+    problem: Problem, lower: np.ndarray, upper: np.ndarray, n: int
+) -> tuple[float, np.ndarray]:
+    """(best duration [s], its design (2,)) of the n x n grid of fixed designs."""
+    best, best_p = np.inf, lower
+    for a in np.linspace(lower[0], upper[0], n):
+        for b in np.linspace(lower[1], upper[1], n):
+            T = fixed_duration(problem, np.array([a, b]))
+            if T < best:
+                best, best_p = T, np.array([a, b])
+    return best, best_p
+
+
 @pytest.mark.slow
 def test_codesign_within_one_percent_of_a_fine_grid(
     codesign: Problem, codesign_result: Result
 ) -> None:
+    """A 9 x 9 grid over the bounds, then a 9 x 9 grid over the coarse cells around its
+    best (one coarse step each way): the sweep refined where it matters. The optimum lies
+    on the end pose's reach margin (between coarse grid lines: the coarse best is
+    about 4 % slower); the refined sweep must come within GRID_TOL of it."""
     d = codesign.design
     n = 9
     t0 = time.perf_counter()
-    best = np.inf
-    for a in np.linspace(d.lower[0], d.upper[0], n):
-        for b in np.linspace(d.lower[1], d.upper[1], n):
-            best = min(best, fixed_duration(codesign, np.array([a, b])))
+    coarse, p_c = grid_best(codesign, d.lower, d.upper, n)
+    step = (d.upper - d.lower) / (n - 1)
+    lo, hi = np.maximum(p_c - step, d.lower), np.minimum(p_c + step, d.upper)
+    fine, p_f = grid_best(codesign, lo, hi, n)
     grid_time = time.perf_counter() - t0
     T = codesign_result.duration
-    assert np.isfinite(best), "no design of the grid was solved"
-    assert T <= best * (1 + GRID_TOL), f"co-design {T:.5f} s, best of the {n}x{n} grid {best:.5f} s"
-    assert abs(T - best) <= GRID_TOL * best, f"co-design {T:.5f} s vs grid best {best:.5f} s"
+    best = min(coarse, fine)
+    assert np.isfinite(best), "no design of the grids was solved"
+    assert T <= best * (1 + NO_WORSE_TOL), f"co-design {T:.5f} s, grid best {best:.5f} s"
+    assert best - T <= GRID_TOL * best, (
+        f"co-design {T:.5f} s vs the refined grid's best {best:.5f} s at {p_f} "
+        f"(coarse {coarse:.5f} s at {p_c})"
+    )
     cost = codesign_result.build_time + codesign_result.solve_time
-    assert cost < 0.25 * grid_time, f"co-design {cost:.1f} s, the grid {grid_time:.1f} s"
+    assert cost < 0.25 * grid_time, f"co-design {cost:.1f} s, the grids {grid_time:.1f} s"
 
 
 def test_pmplan_solve_writes_the_optimal_robot(

@@ -49,11 +49,12 @@ def fixed(problem: Problem, values: np.ndarray) -> Problem:
     return dataclasses.replace(problem, robot=robot, design=None)
 
 
-def timed(problem: Problem) -> tuple[Result | None, float]:
-    """(Result or None if refused / failed, wall time [s])."""
+def timed(problem: Problem, values: np.ndarray | None = None) -> tuple[Result | None, float]:
+    """(Result or None if refused / failed, wall time [s]) of problem, or of its fixed
+    design ``values`` (k,) [SI] when given."""
     t0 = time.perf_counter()
     try:
-        r = solve(problem, raise_on_failure=False)
+        r = solve(problem if values is None else fixed(problem, values), raise_on_failure=False)
     except ConfigError:
         return None, time.perf_counter() - t0
     return (r if r.success else None), time.perf_counter() - t0
@@ -71,7 +72,7 @@ class Grid:
         """Solve the n x n grid over [lower, upper] (2,) [SI]."""
         for x in np.linspace(lower[0], upper[0], self.n):
             for y in np.linspace(lower[1], upper[1], self.n):
-                r, t = timed(fixed(self.problem, np.array([x, y])))
+                r, t = timed(self.problem, np.array([x, y]))
                 self.time += t
                 if r is not None:
                     self.feasible += 1
@@ -100,8 +101,8 @@ def main() -> None:
     p_star = np.array([co.design[k] for k in d.keys])
 
     paper_values = scalar_values(problem.robot.params, d.keys)
-    paper, _ = timed(fixed(problem, paper_values))
-    paper_runs = [timed(fixed(problem, paper_values)) for _ in range(a.repeat)]
+    paper, _ = timed(problem, paper_values)
+    paper_runs = [timed(problem, paper_values) for _ in range(a.repeat)]
     paper_time = statistics.median(t for _, t in paper_runs)
     assert paper is not None, "the paper's design failed"
 

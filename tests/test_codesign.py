@@ -237,6 +237,9 @@ def test_pmplan_solve_writes_the_optimal_robot(
     got = scalar_values(params, ("geometry.l1", "geometry.l3"))
     np.testing.assert_allclose(got, [design["geometry.l1"], design["geometry.l3"]], rtol=1e-12,
                                err_msg="robot.toml is not the optimal robot")  # fmt: skip
+    loaded = pmplan.load_result(out)  # every entry checked, robot.toml against its sha256
+    np.testing.assert_allclose(scalar_values(loaded.robot.params, ("geometry.l1", "geometry.l3")),
+                               got, rtol=1e-12, err_msg="load_result's robot")  # fmt: skip
     paper = load_robot_params(Robot.preset("paper").params.source)
     assert params.link3.mass == paper.link3.mass, "robot.toml changed a key not designed"
     # the written robot is ready for pmplan solve: the fixed problem on it reproduces T

@@ -59,9 +59,10 @@ def write_result(
 
     with atomic_output_dir(out, force) as tmp:
         write_csv(tmp / "trajectory.csv", result.trajectory.columns())
-        write_solution(tmp, result, problem)  # solution.npz, robot.toml: pmplan.load_result
         if result.design:  # co-design: robot.toml is the optimal robot, ready for pmplan solve
             _write_design_robot(tmp / "robot.toml", result, problem)
+        # solution.npz, robot.toml (its sha256 recorded): pmplan.load_result
+        write_solution(tmp, result, problem, robot_written=bool(result.design))
         summary = result.summary()
         summary["problem_file"] = problem.source
         summary["robot_file"] = problem.robot.params.source

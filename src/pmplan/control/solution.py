@@ -145,11 +145,15 @@ def evaluate(robot: Robot, poly: CollocationPolynomial, t: np.ndarray) -> Trajec
     return Trajectory(t, eta, eta_d, eta_dd, extra)
 
 
-def write_solution(out: Path, result: Result, problem: Problem) -> None:
-    """solution.npz (the polynomials) and robot.toml (a copy of the robot file) into the
-    result directory ``out`` (beside trajectory.csv and summary.json)."""
+def write_solution(
+    out: Path, result: Result, problem: Problem, robot_written: bool = False
+) -> None:
+    """solution.npz (the polynomials) and robot.toml (a copy of the robot file; with
+    robot_written, the one already in ``out``: co-design's optimal robot) into the result
+    directory ``out`` (beside trajectory.csv and summary.json)."""
     poly = CollocationPolynomial.from_result(result, problem)
-    shutil.copyfile(problem.robot.params.source, Path(out) / ROBOT_FILE)
+    if not robot_written:
+        shutil.copyfile(problem.robot.params.source, Path(out) / ROBOT_FILE)
     poly.save(
         Path(out) / SOLUTION_FILE,
         name=problem.name,

@@ -130,7 +130,6 @@ class Result:
             },
         }
 
-
     def _design_summary(self) -> dict[str, Any]:
         """summary.json's design (robot-file key: optimal value [SI]) and its units."""
         return {

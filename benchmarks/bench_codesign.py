@@ -126,7 +126,7 @@ def main() -> None:
           f"{per_iter(paper, paper_time):10.1f}{paper.duration:10.5f}")  # fmt: skip
     print(f"{f'fixed, {a.grid}x{a.grid} grid (sum)':32s}{coarse_time:10.2f}{'':12s}{'':10s}"
           f"{coarse:10.5f}")  # fmt: skip
-    print(f"{'  + refined around its best':32s}{grid_time:10.2f}{'':12s}{'':10s}"
+    print(f"{'  + refined around it (total)':32s}{grid_time:10.2f}{'':12s}{'':10s}"
           f"{best:10.5f}")  # fmt: skip
     print(
         f"  co-design p* = {np.round(p_star, 6).tolist()} m, grid best at "

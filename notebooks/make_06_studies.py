@@ -111,9 +111,9 @@ print(f"co-design: T = {co.duration:.5f} s at {co.design} ({t_co:.1f} s, "
       f"verified on {co.design_robot.params.name}: {co.verification.passed})")
 
 def fixed_T(values):
-    p = dataclasses.replace(problem, robot=problem.design.robot(problem.robot, values),
-                            design=None)
-    try:
+    try:  # the Problem checks the boundary poses for this design when built
+        p = dataclasses.replace(problem, robot=problem.design.robot(problem.robot, values),
+                                design=None)
         r = solve(p, raise_on_failure=False)
     except ConfigError:  # a boundary pose out of reach for this design
         return np.nan

@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pmplan.errors import ConfigError
-from pmplan.io.toml import read_toml
+from pmplan.io.toml import TableReader, read_toml
 from pmplan.model.params import DESIGN_KEYS, load_robot_params
 from pmplan.model.presets import PRESETS, robot_file
 
@@ -152,21 +150,8 @@ def flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-class _Reader:
-    """Typed access to the parsed study, raising ConfigError naming file, key and value."""
-
-    def __init__(self, path: Path):
-        self.path = path
-
-    def fail(self, key: str, value: Any, reason: str) -> None:
-        raise ConfigError(self.path, key, value, reason)
-
-    def number(self, key: str, value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            self.fail(key, value, "expected a number")
-        if not math.isfinite(value):
-            self.fail(key, value, "expected a finite number")
-        return float(value)
+class _Reader(TableReader):
+    """TableReader with the study file's integers, booleans and ranges."""
 
     def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
@@ -187,16 +172,6 @@ class _Reader:
         if positive and lo <= 0:
             self.fail(key, value, "the range must be positive")
         return lo, hi
-
-    def table(self, data: dict[str, Any], name: str) -> dict[str, Any]:
-        raw = data.get(name, {})
-        if not isinstance(raw, dict):
-            self.fail(name, raw, "expected a table")
-        for key in raw:
-            if key not in _SECTIONS[name]:
-                known = ", ".join(sorted(_SECTIONS[name]))
-                self.fail(f"{name}.{key}", raw[key], f"unknown key (known: {known})")
-        return raw
 
 
 def _parameters(rd: _Reader, data: dict[str, Any]) -> dict[str, tuple[float, float]]:
@@ -297,7 +272,7 @@ def _figures(rd: _Reader, t: dict[str, Any], path: Path):
 def load_study(path: str | Path) -> Study:
     """Read and validate a study file (ConfigError naming file, key and value if bad)."""
     path = Path(path)
-    rd = _Reader(path)
+    rd = _Reader(path, _SECTIONS)
     data = read_toml(path, "study")
     for key in data:
         if key not in _TOP:

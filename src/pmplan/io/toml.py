@@ -12,13 +12,14 @@ from __future__ import annotations
 import math
 import sys
 import tomllib
+from collections.abc import Mapping, Set
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from pmplan.errors import ConfigError
 from pmplan.io.files import read_text
 
-__all__ = ["MAX_DEPTH", "read_toml"]
+__all__ = ["MAX_DEPTH", "TableReader", "read_toml"]
 
 #: The deepest nesting of tables and arrays in any pmplan file (path.waypoints: 3).
 MAX_DEPTH = 8
@@ -68,3 +69,40 @@ def _check_values(path: Path, key: str, value: Any, depth: int) -> None:
     elif isinstance(value, str):
         if any(ord(c) < 32 and c not in "\t\n" or ord(c) == 127 for c in value):
             raise ConfigError(path, key, value, "a string holds a NUL or other control character")
+
+
+class TableReader:
+    """Typed access to a parsed TOML file, raising ConfigError naming file, key and value.
+
+    sections: the known keys of each table (``table`` refuses any other key).
+    """
+
+    def __init__(self, path: Path, sections: Mapping[str, Set[str] | Mapping[str, Any]]):
+        self.path = path
+        self.sections = sections
+
+    def fail(self, key: str, value: Any, reason: str) -> NoReturn:
+        raise ConfigError(self.path, key, value, reason)
+
+    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
+        """A finite int or float (not a bool) as float; optionally > 0 or >= 0."""
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, value, "expected a number")
+        if not math.isfinite(value):
+            self.fail(key, value, "expected a finite number")
+        if positive and value <= 0:
+            self.fail(key, value, "must be positive")
+        if nonneg and value < 0:
+            self.fail(key, value, "must be non-negative")
+        return float(value)
+
+    def table(self, data: dict[str, Any], name: str) -> dict[str, Any]:
+        """data[name] ({} if absent), a table whose keys are all in sections[name]."""
+        raw = data.get(name, {})
+        if not isinstance(raw, dict):
+            self.fail(name, raw, "expected a table")
+        for key in raw:
+            if key not in self.sections[name]:
+                known = ", ".join(sorted(self.sections[name]))
+                self.fail(f"{name}.{key}", raw[key], f"unknown key (known: {known})")
+        return raw

@@ -7,17 +7,15 @@ the key and the value (``ConfigError``).
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
 from pmplan.analysis.reactions import DEFAULT_COMPATIBILITY
-from pmplan.errors import ConfigError
 from pmplan.io.files import check_file_name
-from pmplan.io.toml import read_toml
+from pmplan.io.toml import TableReader, read_toml
 from pmplan.model.presets import PRESETS, robot_file
 from pmplan.model.robot import Robot
 from pmplan.planning.problem import (
@@ -58,25 +56,8 @@ _SECTIONS = {
 }
 
 
-class _Reader:
-    """Typed access to a parsed TOML table, raising ConfigError with file/key/value."""
-
-    def __init__(self, path: Path):
-        self.path = path
-
-    def fail(self, key: str, value: Any, reason: str) -> NoReturn:
-        raise ConfigError(self.path, key, value, reason)
-
-    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            self.fail(key, value, "expected a number")
-        if not math.isfinite(value):
-            self.fail(key, value, "expected a finite number")
-        if positive and value <= 0:
-            self.fail(key, value, "must be positive")
-        if nonneg and value < 0:
-            self.fail(key, value, "must be non-negative")
-        return float(value)
+class _Reader(TableReader):
+    """TableReader with the problem file's vectors and integer ranges."""
 
     def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -97,16 +78,6 @@ class _Reader:
             )
         return np.array([self.number(key, v, positive=positive) for v in value])
 
-    def table(self, data: dict, name: str) -> dict:
-        raw = data.get(name, {})
-        if not isinstance(raw, dict):
-            self.fail(name, raw, "expected a table")
-        for key in raw:
-            if key not in _SECTIONS[name]:
-                known = ", ".join(sorted(_SECTIONS[name]))
-                self.fail(f"{name}.{key}", raw[key], f"unknown key (known: {known})")
-        return raw
-
 
 def load_problem(path: str | Path) -> Problem:
     """Read, validate and build the Problem of a problem file (ConfigError if bad).
@@ -115,7 +86,7 @@ def load_problem(path: str | Path) -> Problem:
     (ranges, poses, solver options: ``pmplan.planning.validate``).
     """
     path = Path(path)
-    rd = _Reader(path)
+    rd = _Reader(path, _SECTIONS)
     data = read_toml(path, "problem")
     for key in data:
         if key not in _TOP:

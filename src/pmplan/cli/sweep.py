@@ -4,15 +4,16 @@ non-dominated designs as robot files, summary.json."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import warnings
 from pathlib import Path
 
-from pmplan.cli.common import int_at_least
+from pmplan.cli.common import SubParsers, int_at_least
 
 
-def register(sub) -> None:
+def register(sub: SubParsers) -> None:
     p = sub.add_parser("sweep", help="evaluate the designs of a study file on Dask")
     p.add_argument("study", help="study file (TOML), see studies/README.md")
     p.add_argument("--out", default=None, help="output directory (default results/<study name>)")
@@ -43,7 +44,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from pmplan.design.outputs import pareto_front, write_outputs
     from pmplan.design.runner import run_sweep
     from pmplan.design.study import load_study

@@ -115,7 +115,13 @@ def codegen_functions(robot: Robot, compatibility: str = "paper") -> list[ca.Fun
     ]
 
 
-def reference_rows(robot: Robot, eta, eta_d, eta_dd, compatibility: str = "paper") -> np.ndarray:
+def reference_rows(
+    robot: Robot,
+    eta: np.ndarray,
+    eta_d: np.ndarray,
+    eta_dd: np.ndarray,
+    compatibility: str = "paper",
+) -> np.ndarray:
     """(n, 9 + 84): the inputs eta, eta_d, eta_dd, then the Python model's outputs in the
     order of GROUPS (matrices column-major, as in the C), for (n, 3) states.
 
@@ -208,7 +214,7 @@ _SCALE_D = np.array([0.2, 1.3, 1.3])
 _SCALE_DD = np.array([1.5, 10.0, 10.0])
 
 
-def _seeded_states(robot: Robot, n: int, seed: int):
+def _seeded_states(robot: Robot, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(eta, eta_d, eta_dd) (n, 3) each: regular poses uniform in the workspace box
     (det J_q away from zero: rcond >= 1e-3), normal rates of (49)'s size."""
     rng = np.random.default_rng(seed)

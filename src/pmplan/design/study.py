@@ -188,7 +188,10 @@ def _parameters(rd: _Reader, data: dict[str, Any]) -> dict[str, tuple[float, flo
     return out
 
 
-def _design(rd: _Reader, t: dict[str, Any], keys: tuple[str, ...]):
+def _design(
+    rd: _Reader, t: dict[str, Any], keys: tuple[str, ...]
+) -> tuple[str, int, dict[str, int], bool]:
+    """[design]: (method, samples, levels per parameter, scramble)."""
     method = t.get("method", "sobol")
     if method not in METHODS:
         rd.fail("design.method", method, f"expected one of {', '.join(METHODS)}")
@@ -199,7 +202,7 @@ def _design(rd: _Reader, t: dict[str, Any], keys: tuple[str, ...]):
         rd.fail("design.levels", t["levels"], 'only with method = "grid"')
     raw_levels = t.get("levels", 3)
     if isinstance(raw_levels, dict):
-        levels = {}
+        levels: dict[str, int] = {}
         for key, value in flatten(raw_levels).items():
             if key not in keys:
                 rd.fail(f"design.levels.{key}", value, "not one of the study's parameters")
@@ -233,7 +236,11 @@ def _workspace(rd: _Reader, t: dict[str, Any], robot_ws: Any) -> WorkspaceGrid:
     return WorkspaceGrid(ranges[0], ranges[1], ranges[2], points)  # type: ignore[arg-type]
 
 
-def _figures(rd: _Reader, t: dict[str, Any], path: Path):
+def _figures(
+    rd: _Reader, t: dict[str, Any], path: Path
+) -> tuple[frozenset[str], str | None, int, tuple[Path, ...], tuple[str, ...]]:
+    """[figures]: (groups, trajectory ("paper", a CSV path or None), its samples, problem
+    files, their names)."""
     groups = set()
     for key in ("workspace", "dme", "static_forces"):
         if rd.boolean(f"figures.{key}", t.get(key, True)):

@@ -183,15 +183,10 @@ class LoadedResult:
         """T [s]."""
         return self.polynomial.T
 
-    @property
-    def f(self) -> np.ndarray:
-        """Actuator forces on the dense grid (n, 3) [N] (as Result.f)."""
-        return np.column_stack([self.trajectory.extra[f"f{i}"] for i in (1, 2, 3)])
-
-    @property
-    def peak_forces(self) -> np.ndarray:
-        """max_t |f_i| (3,) [N] on the dense grid."""
-        return np.abs(self.f).max(axis=0)
+    # Actuator forces f (n, 3) [N] and their peaks (3,) [N] on the dense grid, read from
+    # the trajectory's f1..f3 columns exactly as a Result reads them.
+    f = Result.f
+    peak_forces = Result.peak_forces
 
     def evaluate(self, t: np.ndarray) -> Trajectory:
         """The motion at times t (m,) in [0, duration] [s]: see ``evaluate``."""

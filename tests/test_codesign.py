@@ -15,7 +15,6 @@ import time
 import warnings
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 from cli_run import check_result_dir, config_error, run, write
@@ -93,12 +92,14 @@ def test_fixed_design_nlp_unchanged_by_the_design_block(codesign: Problem) -> No
     hi = co.layout.get(co.ubx, "design").ravel() * co.scales.p
     np.testing.assert_allclose(lo, codesign.design.lower, err_msg="design lower bounds")
     np.testing.assert_allclose(hi, codesign.design.upper, err_msg="design upper bounds")
-    # the guess starts at the paper's values, and satisfies the lifted equalities
+    # the guess starts at the paper's values, where the NLP's model (symbolic in the
+    # design) gives the fixed robot's forces
     p0 = co.layout.get(co.x0, "design").ravel() * co.scales.p
     np.testing.assert_allclose(p0, [0.030, 0.090], err_msg="design guess: the paper's values")
-    g = np.asarray(ca.Function("g", [co.nlp["x"]], [co.nlp["g"]])(co.x0)).ravel()
-    lifted = co.constraints["lifted"].slice
-    assert np.max(np.abs(g[lifted])) < 1e-9, "the guess violates Y = P(x, p)"
+    i_f = co.unpack.index_out("f")
+    f_co, f_plain = (np.asarray(nlp.unpack(nlp.x0)[i_f]) for nlp in (co, plain))
+    np.testing.assert_allclose(f_co, f_plain, rtol=1e-9, atol=1e-9 * np.max(np.abs(f_plain)),
+                               err_msg="the design NLP's forces at the guess")  # fmt: skip
 
 
 def test_design_point_function_is_the_robot_model() -> None:

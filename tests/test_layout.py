@@ -36,9 +36,9 @@ SOLVABLE = sorted(p.stem for p in PROBLEMS.glob("*.toml") if p.stem != "infeasib
 ]
 
 
-def _small(name: str, intervals: int = 8):
+def _small(name: str, intervals: int = 8, lifted: bool = False):
     problem = load_problem(PROBLEMS / f"{name}.toml")
-    tr = dataclasses.replace(problem.transcription, intervals=intervals)
+    tr = dataclasses.replace(problem.transcription, intervals=intervals, lifted=lifted)
     problem = dataclasses.replace(problem, transcription=tr)
     return problem, build(problem, extra=_default_extra(problem))
 
@@ -65,12 +65,16 @@ def test_layout_blocks_tile_the_vector_and_round_trip():
     np.testing.assert_array_equal(np.asarray(f(v)), vals, err_msg="symbolic view of block c")
 
 
+@pytest.mark.parametrize("lifted", [False, True], ids=["inline", "lifted"])
 @pytest.mark.parametrize("name", SOLVABLE)
-def test_every_equality_holds_at_the_initial_guess(name):
-    problem, nlp = _small(name)
+def test_every_equality_holds_at_the_initial_guess(name, lifted):
+    problem, nlp = _small(name, lifted=lifted)
     g = np.asarray(ca.Function("g", [nlp.nlp["x"]], [nlp.nlp["g"]])(nlp.x0)).ravel()
     eqs = [b.name for b in nlp.constraints if np.all(nlp.lbg[b.slice] == nlp.ubg[b.slice])]
-    assert "dynamics" in eqs and "lifted" in eqs, f"{name}: equality blocks {eqs}"
+    assert "dynamics" in eqs, f"{name}: equality blocks {eqs}"
+    assert ("lifted" in eqs) == lifted and ("Y" in nlp.layout) == lifted, (
+        f"{name}: lifted={lifted} but blocks {eqs}, variables {nlp.layout.names}"
+    )
     for b in nlp.constraints:
         if b.name in eqs:
             worst = float(np.max(np.abs(g[b.slice] - nlp.lbg[b.slice])))
@@ -80,9 +84,10 @@ def test_every_equality_holds_at_the_initial_guess(name):
         assert "tied_lengths" in eqs, f"{name}: free duration without tied lengths"
 
 
+@pytest.mark.parametrize("lifted", [False, True], ids=["inline", "lifted"])
 @pytest.mark.parametrize("name", ["paper_min_peak_force", "paper_min_time", "paper_min_force"])
-def test_each_block_of_the_guess_is_what_its_docstring_says(name):
-    problem, nlp = _small(name)
+def test_each_block_of_the_guess_is_what_its_docstring_says(name, lifted):
+    problem, nlp = _small(name, lifted=lifted)
     lay, sc, x0 = nlp.layout, nlp.scales, nlp.x0
     N = problem.transcription.intervals
     T, h = sc.T_ref, sc.T_ref / N
@@ -105,11 +110,14 @@ def test_each_block_of_the_guess_is_what_its_docstring_says(name):
     span = np.abs(problem.end.eta - problem.start.eta)
     dev = np.max(np.abs(X[0:3].reshape(3, -1).T - ref.eta) / span)
     assert dev < QUINTIC_TOL, f"X: {dev:.2e} of the span away from the quintic"
-    # Y and peak: the model at the guessed states, evaluated by the model itself
+    # Y (lifted) or the NLP's forces (inline) and peak: the model at the guessed states,
+    # evaluated by the model itself
     eta, eta_d, eta_dd = (X[i : i + 3].reshape(3, -1).T for i in (0, 3, 6))
     f_model = problem.robot.actuation_forces(eta, eta_d, eta_dd)  # (N (d+1), 3)
-    Y = lay.get(x0, "Y") * sc.y[:, None]
-    f_rows = Y[nlp.chain.slices["f"]]
+    if lifted:
+        f_rows = (lay.get(x0, "Y") * sc.y[:, None])[nlp.chain.slices["f"]]
+    else:
+        f_rows = np.asarray(nlp.unpack(x0)[nlp.unpack.index_out("f")])
     cols = nlp.grid.index.ravel()
     np.testing.assert_allclose(
         f_rows[:, cols].T, f_model, rtol=MODEL_RTOL, atol=1e-9,

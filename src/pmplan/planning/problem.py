@@ -92,7 +92,9 @@ class TranscriptionOptions:
     speed limits also halfway between collocation points; ipopt: options for IPOPT;
     continuation: coarser interval counts solved first, each level warm-starting the
     next (mesh continuation; empty: solve at ``intervals`` directly); solver: "ipopt"
-    or "fatrop" (stage-structured; fixed-duration problems without peak terms)."""
+    or "fatrop" (stage-structured; fixed-duration problems without peak terms); lifted:
+    the model's outputs at the points as variables with equalities (a larger NLP, as
+    before 0.2) instead of inline (``pmplan.planning.derivatives``)."""
 
     intervals: int = 50
     degree: int = 3
@@ -101,6 +103,7 @@ class TranscriptionOptions:
     ipopt: dict[str, Any] = field(default_factory=dict)
     continuation: tuple[int, ...] = ()
     solver: str = "ipopt"
+    lifted: bool = False
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,7 @@ _SECTIONS = {
         "reach_margin",
         "singular_margin",
     },  # fmt: skip
-    "transcription": {"intervals", "degree", "scheme", "check_midpoints", "solver"},
+    "transcription": {"intervals", "degree", "scheme", "check_midpoints", "solver", "lifted"},
     "verify": {"refine", "limit_tol", "force_tol"},
     "path": {"waypoints", "trajectory", "gridpoints"},
     "initial_guess": {"result"},
@@ -252,6 +252,9 @@ def _transcription(rd: _Reader, t: dict, ipopt: Any) -> TranscriptionOptions:
     mid = t.get("check_midpoints", False)
     if not isinstance(mid, bool):
         rd.fail("transcription.check_midpoints", mid, "expected true or false")
+    lifted = t.get("lifted", False)
+    if not isinstance(lifted, bool):
+        rd.fail("transcription.lifted", lifted, "expected true or false")
     levels = _intervals(rd, t.get("intervals", 50))
     solver = t.get("solver", "ipopt")
     if solver not in ("ipopt", "fatrop"):
@@ -259,6 +262,7 @@ def _transcription(rd: _Reader, t: dict, ipopt: Any) -> TranscriptionOptions:
     return TranscriptionOptions(
         solver=solver,
         check_midpoints=mid,
+        lifted=lifted,
         intervals=levels[-1],
         continuation=tuple(levels[:-1]),
         degree=rd.integer("transcription.degree", t.get("degree", 3), 1, 9),

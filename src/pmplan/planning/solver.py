@@ -1,8 +1,6 @@
-"""The solver call: IPOPT's options (one place), its derivatives, the raw solution.
+"""The solver call: IPOPT's options (one place), the nlpsol runs, the raw solution.
 
-The lifted equalities Y - P(Xp) / y_scale = 0 (the last constraint block) get their
-Jacobian and Hessian from the compiled per-point JP and HP; everything else from
-CasADi's own derivatives of expressions simple in (X, Y).
+The derivatives IPOPT is given come from ``pmplan.planning.derivatives``.
 """
 
 from __future__ import annotations
@@ -14,8 +12,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from pmplan.planning.layout import Block
-from pmplan.planning.points import ChainPointFunctions
 from pmplan.planning.solver_options import FATROP_SHARED as FATROP_SHARED
 from pmplan.planning.solver_options import IPOPT_DEFAULTS as IPOPT_DEFAULTS
 from pmplan.planning.solver_options import effective_ipopt_options
@@ -71,49 +67,6 @@ def ipopt_options(
     opts.update({f"ipopt.{k}": v for k, v in base.items()})
     opts.update(derivatives)
     return opts
-
-
-def lifted_derivatives(
-    nlp: dict[str, ca.MX],
-    g_other: ca.MX,
-    chain: ChainPointFunctions,
-    Xp: ca.MX,
-    y_block: Block,
-    y_scale: np.ndarray,
-) -> dict[str, ca.Function]:
-    """jac_g and hess_lag for nlpsol. g_other: the constraints before the lifted block
-    (the rows of g after them are Y - P(Xp) / y_scale, Y: ``y_block`` of w); Xp: P's
-    inputs at the points, linear in w (the chain states, and the design parameters)."""
-    w, g = nlp["x"], nlp["g"]
-    n_other = g_other.numel()
-    nx, n_pts = Xp.shape
-    p = ca.MX.sym("p", 0)
-    A = ca.Function("A", [w], [ca.jacobian(ca.vec(Xp), w)])(ca.DM.zeros(w.shape))  # const
-    A = ca.sparsify(ca.DM(A))
-    inv_ys = ca.DM(np.tile(1.0 / y_scale, n_pts))
-    Xw = ca.reshape(ca.mtimes(A, w), nx, n_pts)
-    nw, m = w.numel(), chain.m
-    rows = list(range(m * n_pts))
-    cols = list(range(y_block.start, y_block.start + m * n_pts))
-    S_Y = ca.DM(ca.Sparsity.triplet(m * n_pts, nw, rows, cols), 1.0)  # d(vec Y)/dw
-    JPm = chain.JP.map(n_pts)(Xw)  # (m, nx n_pts)
-    BJ = ca.diagcat(*ca.horzsplit(JPm, nx))
-    J_lift = S_Y - ca.mtimes(ca.diag(inv_ys), ca.mtimes(BJ, A))
-    J_other = ca.jacobian(g_other, w)
-    jac_g = ca.Function("nlp_jac_g", [w, p], [g, ca.vertcat(J_other, J_lift)],
-                        ["x", "p"], ["g", "jac_g_x"])  # fmt: skip
-
-    lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", g.numel())
-    L = lam_f * nlp["f"] + ca.dot(lam_g[:n_other], g_other)
-    H_other = ca.hessian(L, w)[0]
-    mu = -ca.reshape(lam_g[n_other:], m, n_pts) * ca.repmat(ca.DM(1.0 / y_scale), 1, n_pts)
-    HPm = chain.HP.map(n_pts)(Xw, mu)  # (nx, nx n_pts)
-    BH = ca.diagcat(*ca.horzsplit(HPm, nx))
-    H = H_other + ca.mtimes(A.T, ca.mtimes(BH, A))
-    hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [ca.triu(H)],
-                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])  # fmt: skip
-    return {"jac_g": jac_g, "hess_lag": hess}
 
 
 @dataclass(frozen=True)

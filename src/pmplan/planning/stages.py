@@ -4,10 +4,10 @@ fatrop wants the decision vector as [x_0 u_0 x_1 u_1 ... x_N u_N] and the constr
 as [dyn_0 path_0 dyn_1 path_1 ... path_N], where dyn_k: x_k+1 = f_k(x_k, u_k) (with
 the identity on x_k+1) and path_k depends on x_k, u_k only, and a Hessian block
 diagonal by stage. Here stage k < N is interval k: its state x_k is the chain state at
-tau_0 (3n), its "controls" u_k the other collocation states, the jerk and the lifted
-outputs Y at the points of the interval; dyn_k is the continuity equality, path_k the
-collocation equalities and the limits at its points. Stage N: x_N the final state, u_N
-the outputs Y there. ``StageOrder`` is the permutation of the built (block-ordered)
+tau_0 (3n), its "controls" u_k the other collocation states, the jerk (and, with
+lifted outputs, Y at the points of the interval); dyn_k is the continuity equality, path_k the
+collocation equalities and the limits at its points. Stage N: x_N the final state (u_N:
+the lifted outputs there, if any). ``StageOrder`` is the permutation of the built (block-ordered)
 NLP; the NLP itself is unchanged.
 
 Globals are per-stage states tied stage to stage: a free duration's interval lengths
@@ -61,8 +61,8 @@ def stage_order(nlp: CollocationNLP) -> StageOrder:
     if bad:
         raise StageStructureError(f"fatrop: the variables {bad} couple every stage")
     pstage = nlp.grid.stage_of_points()
-    X, U, Y = lay["X"], lay["U"], lay["Y"]
-    nx_, d1, m = X.rows, X.cols // N, Y.rows
+    X, U = lay["X"], lay["U"]
+    nx_, d1 = X.rows, X.cols // N
 
     def cols(block_start: int, rows: int, c: np.ndarray) -> list[int]:
         return [int(block_start + rows * j + i) for j in c for i in range(rows)]
@@ -81,7 +81,8 @@ def stage_order(nlp: CollocationNLP) -> StageOrder:
         else:
             xs = list(range(lay["X_end"].start, lay["X_end"].start + nx_)) + copies(N)
             us = []
-        us += cols(Y.start, m, np.flatnonzero(pstage == k))
+        if "Y" in lay:  # lifted outputs: those at the stage's points
+            us += cols(lay["Y"].start, lay["Y"].rows, np.flatnonzero(pstage == k))
         perm += xs + us
         nx.append(len(xs))
         nu.append(len(us))

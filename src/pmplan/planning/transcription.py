@@ -10,11 +10,13 @@ h = T / N (a free T: N equal lengths tied by equalities). Without a path, p = et
 (n = 3); with a path, p = s (n = 1) and eta = path(s), eta_d = path'(s) s_d,
 eta_dd = path'(s) s_dd + path''(s) s_d^2. The dynamics are collocated
 (``pmplan.planning.collocation``). The model's point function P (forces, q, q_d,
-margins: ``pmplan.planning.points``) is lifted: its outputs at every distinct point
-are variables Y, with Y = P(x) as equalities, so limits (``constraints``) and
-objective (``objective``) are simple in (X, Y); the solver's jac_g and hess_lag are
-assembled from CasADi's derivatives of those and from P's compiled per-point
-Jacobian and Hessian (``solver``). Variables, constraints and objective are scaled;
+margins: ``pmplan.planning.points``) gives the outputs Y at every distinct point; limits
+(``constraints``) and objective (``objective``) are written simple in (X, Y). By
+default Y is inline, Y = P(x) in the constraints and objective (the smallest KKT
+system); with ``lifted = true`` Y is a block of variables with Y = P(x) as equalities.
+Either way IPOPT's derivatives are assembled from CasADi's derivatives in (X, Y) and
+P's compiled per-point Jacobian and Hessian (``derivatives``). Variables, constraints
+and objective are scaled;
 every block of the decision vector is named (``layout``; ``guess`` writes bounds and
 the initial guess by name).
 """
@@ -32,6 +34,7 @@ from pmplan.planning import guess as gs
 from pmplan.planning.collocation import PointGrid, add_dynamics, collocation_coefficients
 from pmplan.planning.collocation import lagrange_matrix as lagrange_matrix
 from pmplan.planning.constraints import add_limits
+from pmplan.planning.derivatives import inline_derivatives, lifted_derivatives
 from pmplan.planning.layout import Constraints, Layout
 from pmplan.planning.objective import TermContext, normalized_objective, objective_terms
 from pmplan.planning.points import (
@@ -53,7 +56,6 @@ from pmplan.planning.solver import (
     RawSolution,
     SolverOutput,
     ipopt_options,
-    lifted_derivatives,
     run_fatrop,
     run_ipopt,
 )
@@ -206,7 +208,8 @@ def make_layout(problem: Problem, nx: int, n: int, m: int, grid: PointGrid) -> L
         lay.add("peak", 1, copies, "max |f_i| / f_ref (epigraph; per stage with fatrop)")
     if problem.objective.get("deformation_peak", 0):
         lay.add("dpeak", 1, copies, "max |delta| / dref (epigraph; per stage with fatrop)")
-    lay.add("Y", m, grid.n_pts, "the model's outputs at the points / y_scale")
+    if problem.transcription.lifted:
+        lay.add("Y", m, grid.n_pts, "the model's outputs at the points / y_scale")
     return lay
 
 
@@ -269,7 +272,9 @@ def build(
     U = ca.diag(ca.DM(sc.u)) @ lay.view(w, "U")
     Xp = grid.states(X, X_end)
     E, Ed, Edd = s["to_eta"].map(grid.n_pts)(Xp)
-    Y = ca.repmat(ca.DM(sc.y), 1, grid.n_pts) * lay.view(w, "Y")
+    lifted = problem.transcription.lifted
+    Ys = lay.view(w, "Y") if lifted else ca.MX.sym("Ys", chain.m, grid.n_pts)
+    Y = ca.repmat(ca.DM(sc.y), 1, grid.n_pts) * Ys
     p_si = ca.DM(sc.p) * lay.view(w, "design") if "design" in lay else ca.MX.zeros(0)
     Zp = ca.vertcat(Xp, ca.repmat(p_si, 1, grid.n_pts)) if "design" in lay else Xp
     pts = {name: Y[sl, :] for name, sl in chain.slices.items()}
@@ -295,29 +300,37 @@ def build(
     g_other = cons.g()
     fatrop = problem.transcription.solver == "fatrop"
     P = second_order_point(chain) if fatrop else chain.P  # fatrop: CasADi's AD throughout
-    lifted = lay.view(w, "Y") - P.map(grid.n_pts)(Zp) / ca.repmat(ca.DM(sc.y), 1, grid.n_pts)
-    cons.add("lifted", lifted, 0.0, 0.0, "Y - P(x) / y_scale")
+    Yw = P.map(grid.n_pts)(Zp) / ca.repmat(ca.DM(sc.y), 1, grid.n_pts)  # Y(w), scaled
+    if lifted:
+        cons.add("lifted", Ys - Yw, 0.0, 0.0, "Y - P(x) / y_scale")
 
     x0 = initial_guess(problem, lay, grid, chain, sc, s["tau"], n)
     lbx, ubx = gs.fill_bounds(lay, problem, sc)
     term_vec = ca.vertcat(*terms.values()) if terms else ca.MX.zeros(0)
-    values0 = np.asarray(ca.Function("terms", [w], [term_vec])(x0)).ravel()
+    term_w = term_vec if lifted else ca.Function("terms_y", [w, Ys], [term_vec])(w, Yw)
+    values0 = np.asarray(ca.Function("terms", [w], [term_w])(x0)).ravel()
     fixed_refs = {"force_peak": sc.f_ref, "deformation_peak": sc.dref, **(term_refs or {})}
     J, term_refs = normalized_objective(problem, terms, values0, fixed_refs)
     point_names = ["E", "Ed", "Edd", *pts]
     tail, tail_names = ([p_si], ["design"]) if "design" in lay else ([], [])
-    unpack = ca.Function("unpack", [w], [T, Xb, X_end, U, E, Ed, Edd, *pts.values(), term_vec,
-                                         *tail],
-                         ["w"], ["T", "X", "X_end", "U", *point_names, "terms",
-                                 *tail_names])  # fmt: skip
-    nlp = {"x": w, "f": J, "g": cons.g()}
+    outs = [T, Xb, X_end, U, E, Ed, Edd, *pts.values(), term_vec, *tail]
+    g_all = cons.g()
+    if lifted:
+        derivatives = {} if fatrop else lifted_derivatives(
+            {"x": w, "f": J, "g": g_all}, g_other, chain, Zp, lay["Y"], sc.y)  # fmt: skip
+    else:
+        derivatives = {} if fatrop else inline_derivatives(w, Ys, J, g_all, chain, Zp, sc.y)
+        J, g_all, *outs = ca.Function("at_y", [w, Ys], [J, g_all, *outs])(w, Yw)
+    unpack = ca.Function("unpack", [w], outs, ["w"],
+                         ["T", "X", "X_end", "U", *point_names, "terms", *tail_names])  # fmt: skip
+    nlp = {"x": w, "f": J, "g": g_all}
     lbg, ubg = cons.bounds()
     out = CollocationNLP(
         problem=problem, nlp=nlp, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, unpack=unpack,
         tau=s["tau"], n_chain=n, to_eta=s["to_eta"], term_refs=term_refs,
         build_time=time.perf_counter() - t_start, ipopt_options=dict(problem.transcription.ipopt),
         layout=lay, constraints=cons.layout, grid=grid, scales=sc, chain=chain,
-        derivatives={} if fatrop else lifted_derivatives(nlp, g_other, chain, Zp, lay["Y"], sc.y),
+        derivatives=derivatives,
     )  # fmt: skip
     if fatrop:
         check_stages(out)

@@ -220,6 +220,8 @@ def _check_transcription(c: _Check, p: Problem) -> None:
         c.fail("transcription.scheme", t.scheme, 'expected "radau" or "legendre"')
     if not isinstance(t.check_midpoints, bool):
         c.fail("transcription.check_midpoints", t.check_midpoints, "expected true or false")
+    if not isinstance(getattr(t, "lifted", False), bool):
+        c.fail("transcription.lifted", t.lifted, "expected true or false")
     solver = str(getattr(t, "solver", "ipopt"))
     options = getattr(t, "ipopt", {})
     if not isinstance(options, dict):

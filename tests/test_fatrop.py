@@ -46,9 +46,17 @@ def test_fatrop_and_ipopt_give_the_same_verified_optimum(name):
     by_ipopt = pmplan.solve(_with(name, "ipopt"))
     by_fatrop = pmplan.solve(_with(name, "fatrop"))  # raises unless solved and verified
     assert by_fatrop.verification.passed and by_ipopt.verification.passed
+    obj = abs(by_ipopt.objective)
+    rel = abs(by_fatrop.objective - by_ipopt.objective) / obj
+    assert rel < SAME_OPTIMUM, f"{name}: objective fatrop {by_fatrop.objective} vs {obj}"
+    # each term's share of the (normalized) objective agrees too: a small regularizer
+    # (jerk_l2 beside a peak) may differ more relative to itself, not to the objective
+    assert by_ipopt.raw is not None
+    problem = _with(name, "ipopt")
     for k, v in by_ipopt.terms.items():
-        rel = abs(by_fatrop.terms[k] - v) / abs(v)
-        assert rel < SAME_OPTIMUM, f"{name}: {k} fatrop {by_fatrop.terms[k]} vs IPOPT {v}"
+        share = problem.objective[k] / by_ipopt.raw.term_refs[k]
+        diff = share * abs(by_fatrop.terms[k] - v)
+        assert diff < SAME_OPTIMUM * obj, f"{name}: {k} fatrop {by_fatrop.terms[k]} vs IPOPT {v}"
     assert by_fatrop.raw is not None and "t_proc_fatrop_linear_algebra" in by_fatrop.raw.stats, (
         "the fatrop solve did not run fatrop"
     )

@@ -41,6 +41,10 @@ warnings.filterwarnings("ignore", category=pmplan.model.params.PhysicalConsisten
 _SOLVED: dict[str, pmplan.planning.planner.Result] = {}
 
 
+#: IPOPT's monotone barrier update (pmplan's default is the adaptive one)
+MONOTONE = {"mu_strategy": "monotone"}
+
+
 def solved(name: str) -> tuple[pmplan.planning.problem.Problem, pmplan.planning.planner.Result]:
     """Each shipped problem solved once per test session."""
     problem = load_problem(PROBLEMS / f"{name}.toml")
@@ -252,6 +256,13 @@ def test_objective_converges_with_refinement():
     order: the optimum starts with a boundary layer in the jerk, resolved by the grid)
     for the force-minimizing problem without its jerk and force limits."""
     problem = _unregularized(load_problem(PROBLEMS / "paper_min_force.toml"))
+    # Without its limits the problem has nearby local optima: the adaptive barrier
+    # (the default) lands in a 1.7 % worse one at 20 intervals (13,333 vs 13,109 N^2 s);
+    # the monotone barrier follows the same branch on every mesh.
+    tr = problem.transcription
+    problem = dataclasses.replace(
+        problem, transcription=dataclasses.replace(tr, ipopt={**tr.ipopt, **MONOTONE})
+    )
     values = []
     for n in (10, 20, 40):
         tr = dataclasses.replace(problem.transcription, intervals=n)

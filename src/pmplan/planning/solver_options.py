@@ -36,7 +36,10 @@ __all__ = [
 
 #: pmplan's IPOPT options (the user's [ipopt] table overrides them). The initial guess
 #: is feasible for the bounds and close to the optimum: start close to it, with a small
-#: barrier (measured: 2-5x fewer iterations).
+#: barrier (measured: 2-5x fewer iterations). MUMPS with the AMD ordering and the
+#: adaptive barrier update: 3-15x less time in IPOPT's linear algebra per iteration and
+#: 1.2-6x fewer iterations than MUMPS's automatic ordering and the monotone update on
+#: the shipped problems at 50 intervals (benchmarks/bench_planner.py, section options).
 IPOPT_DEFAULTS: dict[str, Any] = {
     "sb": "yes",
     "tol": 1e-6,
@@ -44,6 +47,8 @@ IPOPT_DEFAULTS: dict[str, Any] = {
     "bound_push": 1e-8,
     "bound_frac": 1e-8,
     "mu_init": 1e-3,
+    "mu_strategy": "adaptive",
+    "mumps_pivot_order": 0,
 }
 
 

@@ -150,14 +150,19 @@ def chain_motion(
     N: int,
     tau: np.ndarray,
     u_max: np.ndarray,
+    u_ref: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``chain_guess`` between any chain states x_start, x_final (3n,) [SI]: the
-    quintic between their positions gives the reference jerks; u_max (n,) clips them.
-    The chain dynamics are linear: the sum of two such motions is one too."""
+    """(X (3n, N, d+1), U (n, N)) [SI]: the piecewise-constant-jerk motion from x_start
+    to x_final (3n,) over T [s] whose jerks are nearest (least squares) to u_ref (n, N)
+    (default: the quintic's mean jerks between the positions) within |U| <= u_max (n,),
+    integrated exactly from x_start. Jerks that reach the limit are held there and the
+    rest take up the end-state miss (an active set); if none are left, the end state
+    is missed."""
     n = x_start.size // 3
     h = T / N
-    acc = quintic(np.arange(N + 1) * h, x_start[:n], x_final[:n], T).eta_dd
-    u_q = (np.diff(acc, axis=0) / h).T  # (n, N) the quintic's mean jerk per interval
+    if u_ref is None:
+        acc = quintic(np.arange(N + 1) * h, x_start[:n], x_final[:n], T).eta_dd
+        u_ref = (np.diff(acc, axis=0) / h).T  # (n, N) the quintic's mean jerk per interval
     A, B = _chain_step(h)
     G = np.column_stack([np.linalg.matrix_power(A, N - 1 - k) @ B for k in range(N)])  # (3, N)
     AN = np.linalg.matrix_power(A, N)
@@ -167,9 +172,7 @@ def chain_motion(
     for i in range(n):
         rows = [i, n + i, 2 * n + i]
         x = x_start[rows]
-        miss = x_final[rows] - AN @ x - G @ u_q[i]
-        u = u_q[i] + np.linalg.lstsq(G, miss, rcond=None)[0]
-        U[i] = np.clip(u, -u_max[i], u_max[i])
+        U[i] = _nearest_jerks(G, x_final[rows] - AN @ x, np.asarray(u_ref[i], float), u_max[i])
         for k in range(N):
             p, v, a, j = x[0], x[1], x[2], U[i, k]
             X[rows[0], k] = p + v * s + a * s**2 / 2 + j * s**3 / 6
@@ -177,6 +180,25 @@ def chain_motion(
             X[rows[2], k] = a + j * s
             x = A @ x + B * j
     return X, U
+
+
+def _nearest_jerks(
+    G: np.ndarray, target: np.ndarray, u_ref: np.ndarray, u_max: float
+) -> np.ndarray:
+    """u (N,) nearest to u_ref with G u = target (3,) and |u| <= u_max (active set)."""
+    u = np.clip(u_ref, -u_max, u_max)
+    free = np.ones(u.size, dtype=bool)
+    for _ in range(u.size):
+        miss = target - G @ u
+        if not free.any() or np.max(np.abs(miss)) <= 1e-14 * (1.0 + np.max(np.abs(target))):
+            break
+        u[free] += np.linalg.lstsq(G[:, free], miss, rcond=None)[0]
+        over = np.abs(u) > u_max
+        if not over.any():
+            break
+        u = np.clip(u, -u_max, u_max)
+        free &= ~over
+    return u
 
 
 def complete_guess(
@@ -187,7 +209,8 @@ def complete_guess(
     sc: Scales,
 ) -> None:
     """Fill the dependent blocks of x0 from its X, X_end (and design): Y = P(x) / y_scale
-    at the points; peak = max |f| / f_ref and dpeak = max |delta| / dref over the points."""
+    at the points (lifted outputs); peak = max |f| / f_ref and dpeak = max |delta| / dref
+    over the points."""
     X = block_to_states(layout.get(x0, "X") * sc.x[:, None], grid.index.shape[0])
     X_end = layout.get(x0, "X_end").ravel() * sc.x
     Xp = grid.states_np(X, X_end)
@@ -195,7 +218,8 @@ def complete_guess(
         p = layout.get(x0, "design") * sc.p[:, None]
         Xp = np.vstack([Xp, np.tile(p, (1, Xp.shape[1]))])
     Ysi = np.asarray(chain.P.map(grid.n_pts)(Xp))
-    layout.put(x0, "Y", Ysi / sc.y[:, None])
+    if "Y" in layout:  # lifted outputs only
+        layout.put(x0, "Y", Ysi / sc.y[:, None])
     if "peak" in layout:
         layout.put(x0, "peak", np.max(np.abs(Ysi[chain.slices["f"]])) / sc.f_ref)
     if "dpeak" in layout:

@@ -23,7 +23,6 @@ from pmplan.errors import ConfigError
 from pmplan.io.csvfile import read_trajectory
 from pmplan.motion.trajectory import Trajectory
 from pmplan.planning import guess as gs
-from pmplan.planning.collocation import lagrange_matrix
 from pmplan.planning.problem import Problem
 from pmplan.planning.solver import RawSolution
 
@@ -97,9 +96,9 @@ def start_point(
     """(x0, lam_x0, lam_g0) for nlp.solve. With the previous NLP's solution of the same
     layout: its primal (if the duration agrees; else the trajectory sampled at the mesh)
     and its multipliers; without: the sampled trajectory alone. Either way the chain is
-    moved to the new boundary states by the exact piecewise-constant-jerk motion between
-    the differences (``guess.chain_motion``: the dynamics are linear, so the equalities
-    that held still hold), and the dependent blocks are recomputed."""
+    replaced by the piecewise-constant-jerk motion between the new boundary states whose
+    jerks are nearest to the guess's, within the jerk limit (``guess.chain_motion``: the
+    dynamics hold exactly), and the dependent blocks are recomputed."""
     raw = ws.raw
     same = raw is not None and raw.signature == nlp.signature() and raw.w.size == nlp.n_variables
     if nlp.problem.path is not None:
@@ -110,7 +109,7 @@ def start_point(
     x0 = sampled_guess(nlp, ws.trajectory)
     if same and raw is not None and _duration(nlp, raw.w) == _duration(nlp, x0):
         x0 = raw.w.copy()
-    _move_to_boundaries(nlp, x0)
+    move_to_boundaries(nlp, x0)
     if same and raw is not None:
         return x0, raw.lam_x, raw.lam_g
     return x0, None, None
@@ -121,23 +120,21 @@ def _duration(nlp: CollocationNLP, w: np.ndarray) -> float:
     return float(np.asarray(nlp.unpack(w)[0]).ravel()[0])
 
 
-def _move_to_boundaries(nlp: CollocationNLP, x0: np.ndarray) -> None:
-    """Add to x0's chain the exact motion between the boundary mismatches (in place);
-    recompute Y, peak, dpeak."""
+def move_to_boundaries(nlp: CollocationNLP, x0: np.ndarray) -> None:
+    """Replace x0's chain (in place) by the motion between the new boundary states whose
+    jerks are nearest to x0's within the jerk limit, integrated exactly
+    (``guess.chain_motion``: the dynamics hold); recompute Y, peak, dpeak."""
     problem, lay, sc = nlp.problem, nlp.layout, nlp.scales
     N = problem.transcription.intervals
-    X = gs.block_to_states(lay.get(x0, "X") * sc.x[:, None], N)
     U = lay.get(x0, "U") * sc.u[:, None]
     x_start, x_final = gs.boundary_states(problem)
-    D = lagrange_matrix(nlp.tau, np.array([1.0]))[0]  # the state at tau = 1
-    d0, d1 = x_start - X[:, 0, 0], x_final - X[:, -1, :] @ D
-    dX, dU = gs.chain_motion(d0, d1, _duration(nlp, x0), N, nlp.tau, np.full(3, np.inf))
+    u_max = gs.jerk_limit(problem, 3)
+    X, U = gs.chain_motion(x_start, x_final, _duration(nlp, x0), N, nlp.tau, u_max, u_ref=U)
     lo, hi = gs.state_bounds(problem)
-    X = np.clip(X + dX, lo[:, None, None], hi[:, None, None])
-    u_max = gs.jerk_limit(problem, 3)[:, None]
+    X = np.clip(X, lo[:, None, None], hi[:, None, None])
     lay.put(x0, "X", gs.states_to_block(X) / sc.x[:, None])
     lay.put(x0, "X_end", (x_final / sc.x)[:, None])
-    lay.put(x0, "U", np.clip(U + dU, -u_max, u_max) / sc.u[:, None])
+    lay.put(x0, "U", U / sc.u[:, None])
     gs.complete_guess(lay, x0, nlp.grid, nlp.chain, sc)
     np.clip(x0, nlp.lbx, nlp.ubx, out=x0)
 

@@ -8,13 +8,17 @@ CPU time of the function evaluations (CasADi's t_proc_nlp_* statistics), over th
 iterations; "eval ms/it" the evaluations.
 
     .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
-        [--before /path/to/old/src] [--only NAME ...] [--sections solve,fatrop,warm,rh,mumps,cflags]
+        [--before /path/to/old/src] [--only NAME ...]
+        [--sections solve,options,fatrop,warm,rh,mumps,cflags]
 (degree 3, as shipped).
 
 Sections: solve (every shipped problem; with --before, the same with that source tree
-side by side and the ratio), fatrop (every problem with both solvers), warm (re-solve
-after a 2 mm / 1 deg change of the end pose,
-from the previous Result: primal and dual), rh (receding horizon: re-plan every 10 ms
+side by side and the ratio), options (every problem with lifted / inline outputs and
+IPOPT's old / new default options, side by side: the gain of the leaner KKT system and
+of the linear-solver and barrier options), fatrop (every problem with both solvers),
+warm (re-solve after a 2 mm / 1 deg change of the end pose, from the previous Result:
+primal and dual; and with a Replanner: no build), rh (receding horizon, with
+pmplan.solve and with a Replanner: re-plan every 10 ms
 along a solved paper_min_force_jerk_limited trajectory, 20 intervals over the remaining
 motion, start state disturbed, each warm-started from the last), mumps (IPOPT's MUMPS
 options on paper_min_peak_force), cflags (the compiled derivatives at -O0/-O1/-O2:
@@ -83,6 +87,9 @@ p = load(name, n, ipopt)
 if len(sys.argv) > 4:  # the solver
     tr = dataclasses.replace(p.transcription, solver=sys.argv[4])
     p = dataclasses.replace(p, transcription=tr)
+if len(sys.argv) > 5:  # "lifted" or "inline" outputs
+    tr = dataclasses.replace(p.transcription, lifted=sys.argv[5] == "lifted")
+    p = dataclasses.replace(p, transcription=tr)
 print(json.dumps(run(p)))
 """
 )
@@ -98,7 +105,13 @@ delta = np.array([-0.002, np.radians(-1), 0.0])
 moved = dataclasses.replace(p, end=BoundaryState(p.end.eta + delta))
 cold = run(moved)
 warm = run(moved, initial_guess=first)
-print(json.dumps({"cold": cold, "warm": warm}))
+rp = pmplan.Replanner(p)
+rp.solve()
+t0 = time.perf_counter()
+r = rp.solve(end=moved.end, raise_on_failure=False)
+replan = {"solve": r.solve_time, "iterations": r.iterations, "total": time.perf_counter() - t0,
+          "ok": bool(r.success)}
+print(json.dumps({"cold": cold, "warm": warm, "replan": replan}))
 """
 )
 
@@ -108,12 +121,13 @@ RH = (
 from pmplan.motion.trajectory import Trajectory
 from pmplan.planning.problem import BoundaryState, Horizon
 from pmplan.planning.warmstart import WarmStart
-name, n, step, dist = sys.argv[1], int(sys.argv[2]), 0.010, float(sys.argv[3])
+name, n, step, dist, mode = sys.argv[1], int(sys.argv[2]), 0.010, float(sys.argv[3]), sys.argv[4]
 p = load(name, n)
-prev = pmplan.solve(p)
+rp = pmplan.Replanner(p) if mode == "replanner" else None
+prev = rp.solve() if rp is not None else pmplan.solve(p)
 T = p.horizon.duration
 rng = np.random.default_rng(0)
-times, iters, fails = [], [], 0
+times, totals, iters, fails = [], [], [], 0
 t_now = 0.0
 while T - t_now - step > 0.1:                     # re-plan while >= 100 ms remain
     tr = prev.trajectory
@@ -124,16 +138,22 @@ while T - t_now - step > 0.1:                     # re-plan while >= 100 ms rema
          for v in (tr.eta, tr.eta_d, tr.eta_dd)]
     eta = x[0] + dist * rng.normal(size=3) * np.array([1e-3, np.radians(1), np.radians(1)])
     eta = np.clip(eta, p.limits.eta_lower, p.limits.eta_upper)
-    q = dataclasses.replace(p, start=BoundaryState(eta, x[1], x[2]),
-                            horizon=Horizon(duration=T - t_now))
-    r = pmplan.solve(q, raise_on_failure=False,
-                     initial_guess=WarmStart(shifted, "<previous plan>", None, prev.raw))
+    start = BoundaryState(eta, x[1], x[2])
+    t0 = time.perf_counter()
+    if rp is not None:
+        r = rp.solve(start=start, duration=T - t_now, initial_guess=shifted,
+                     raise_on_failure=False)
+    else:
+        q = dataclasses.replace(p, start=start, horizon=Horizon(duration=T - t_now))
+        r = pmplan.solve(q, raise_on_failure=False,
+                         initial_guess=WarmStart(shifted, "<previous plan>", None, prev.raw))
+    totals.append(time.perf_counter() - t0)
     if not r.success:
         fails += 1
     else:
         prev = r
     times.append(r.solve_time); iters.append(r.iterations)
-print(json.dumps({"times": times, "iterations": iters, "fails": fails}))
+print(json.dumps({"times": times, "totals": totals, "iterations": iters, "fails": fails}))
 """
 )
 
@@ -184,37 +204,78 @@ def section_solve(args) -> None:
 def section_warm(args) -> None:
     print(
         f"\n== warm re-solve after a 2 mm / 1 deg change of the end pose ({args.intervals} "
-        "intervals)"
+        "intervals): pmplan.solve cold, pmplan.solve warm (a new build), Replanner (no build;"
+        " total: guess + solve + verification)"
     )
-    print(f"{'':30s} {'cold s':>7s} {'iter':>5s} {'warm s':>7s} {'iter':>5s} {'ratio':>6s}")
+    print(f"{'':30s} {'cold s':>7s} {'iter':>5s} {'warm s':>7s} {'iter':>5s} {'ratio':>6s} "
+          f"{'replan s':>8s} {'iter':>5s} {'total s':>7s}")  # fmt: skip
     for name in args.only or [p for p in PROBLEMS if p != "paper_min_deformation"]:
         runs = [_child(WARM, [name, str(args.intervals)]) for _ in range(args.repeat)]
         cold, warm = [r["cold"] for r in runs], [r["warm"] for r in runs]
+        rep = [r["replan"] for r in runs]
+        ok = "" if all(r["ok"] for r in rep) else "  replan FAILED"
         print(f"{name:30s} {_med(cold, 'solve'):7.3f} {_med(cold, 'iterations'):5.0f} "
               f"{_med(warm, 'solve'):7.3f} {_med(warm, 'iterations'):5.0f} "
-              f"{_med(cold, 'solve') / _med(warm, 'solve'):6.1f}")  # fmt: skip
+              f"{_med(cold, 'solve') / _med(warm, 'solve'):6.1f} {_med(rep, 'solve'):8.3f} "
+              f"{_med(rep, 'iterations'):5.0f} {_med(rep, 'total'):7.3f}{ok}")  # fmt: skip
+
+
+def _p95(values: list[float]) -> float:
+    ts = sorted(values)
+    return ts[min(len(ts) - 1, int(round(0.95 * (len(ts) - 1))))]
 
 
 def section_rh(args) -> None:
-    print("\n== receding horizon: re-plan every 10 ms, 20 intervals over the remaining motion")
-    for dist in (0.0, 0.1):
-        r = _child(RH, ["paper_min_force_jerk_limited", "20", str(dist)])
-        ts = sorted(r["times"])
-        p95 = ts[min(len(ts) - 1, int(round(0.95 * (len(ts) - 1))))]
-        print(f"disturbance {dist:.1f} mm / {dist:.1f} deg (1 sigma): {len(ts)} re-plans, "
-              f"median {1e3 * statistics.median(ts):.0f} ms, p95 {1e3 * p95:.0f} ms, "
-              f"median {statistics.median(r['iterations']):.0f} iterations, "
-              f"{r['fails']} failed")  # fmt: skip
+    print(
+        "\n== receding horizon: re-plan every 10 ms, 20 intervals over the remaining motion"
+        " (solve: IPOPT's call; total: the whole re-plan, guess + solve + verification)"
+    )
+    for mode in ("solve", "replanner"):
+        for dist in (0.0, 0.1):
+            r = _child(RH, ["paper_min_force_jerk_limited", "20", str(dist), mode])
+            ts, tot = r["times"], r["totals"]
+            print(f"{mode:9s} disturbance {dist:.1f} mm / {dist:.1f} deg (1 sigma): "
+                  f"{len(ts)} re-plans, solve median {1e3 * statistics.median(ts):.0f} ms, "
+                  f"p95 {1e3 * _p95(ts):.0f} ms; total median "
+                  f"{1e3 * statistics.median(tot):.0f} ms, p95 {1e3 * _p95(tot):.0f} ms; "
+                  f"median {statistics.median(r['iterations']):.0f} iterations, "
+                  f"{r['fails']} failed")  # fmt: skip
 
 
 MUMPS = [
-    ("defaults (mumps_pivtol 1e-6)", {}),
+    ("defaults (AMD, adaptive mu)", {}),
+    ("mumps_pivot_order 7 (auto)", {"mumps_pivot_order": 7}),
+    ("mu_strategy monotone", {"mu_strategy": "monotone"}),
     ("mumps_pivtol 1e-8", {"mumps_pivtol": 1e-8}),
     ("mumps_permuting_scaling 0", {"mumps_permuting_scaling": 0, "mumps_scaling": 0}),
     ("mumps_pivot_order 5 (METIS)", {"mumps_pivot_order": 5}),
-    ("mumps_pivot_order 0 (AMD)", {"mumps_pivot_order": 0}),
     ("nlp_scaling_method none", {"nlp_scaling_method": "none"}),
 ]
+
+
+#: IPOPT's options before pmplan 0.2 (the monotone barrier, MUMPS's automatic ordering)
+OLD_OPTIONS = {"mu_strategy": "monotone", "mumps_pivot_order": 7}
+VARIANTS = [
+    ("lifted, old options (0.1)", OLD_OPTIONS, "lifted"),
+    ("inline, old options", OLD_OPTIONS, "inline"),
+    ("lifted, new options", {}, "lifted"),
+    ("inline, new options (0.2)", {}, "inline"),
+]
+
+
+def section_options(args) -> None:
+    print(f"\n== transcription and IPOPT options ({args.intervals} intervals): lifted / inline "
+          "outputs, old / new defaults; ratios against 0.1\n" + HEADER)  # fmt: skip
+    for name in args.only or PROBLEMS:
+        print(name)
+        base: list[dict] = []
+        for label, opts, outputs in VARIANTS:
+            runs = [_child(SOLVE, [name, str(args.intervals), json.dumps(opts), "ipopt", outputs])
+                    for _ in range(args.repeat)]  # fmt: skip
+            base = base or runs
+            gain = _med(base, "solver_ms_it") / _med(runs, "solver_ms_it")
+            ratio = f"  solve {_med(base, 'solve') / _med(runs, 'solve'):4.1f}x, ms/it {gain:4.1f}x"
+            print(_row("  " + label, runs) + (ratio if runs is not base else ""))
 
 
 def section_fatrop(args) -> None:
@@ -263,11 +324,12 @@ def main() -> None:
     ap.add_argument("--intervals", type=int, default=50)
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--before", default=None, help="another source tree (its src/) to compare")
-    ap.add_argument("--sections", default="solve,fatrop,warm,rh,mumps,cflags")
+    ap.add_argument("--sections", default="solve,options,fatrop,warm,rh,mumps,cflags")
     args = ap.parse_args()
     for sec in args.sections.split(","):
-        {"solve": section_solve, "warm": section_warm, "rh": section_rh, "fatrop": section_fatrop,
-         "mumps": section_mumps, "cflags": section_cflags}[sec](args)  # fmt: skip
+        {"solve": section_solve, "options": section_options, "warm": section_warm,
+         "rh": section_rh, "fatrop": section_fatrop, "mumps": section_mumps,
+         "cflags": section_cflags}[sec](args)  # fmt: skip
 
 
 if __name__ == "__main__":

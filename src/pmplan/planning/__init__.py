@@ -13,6 +13,7 @@ from pmplan.planning.problem import (
     VerifyOptions,
 )
 from pmplan.planning.problem_file import load_problem
+from pmplan.planning.replan import Replanner
 
 __all__ = [
     "OBJECTIVE_TERMS",
@@ -20,6 +21,7 @@ __all__ = [
     "Horizon",
     "Limits",
     "Problem",
+    "Replanner",
     "Result",
     "TranscriptionOptions",
     "Verification",

@@ -351,6 +351,13 @@ def _solve_once(
     else:
         x0, lam_x0, lam_g0 = warmstart.start_point(nlp, ws)
         raw = nlp.solve(verbose, x0, lam_x0, lam_g0, progress)
+    return checked_result(nlp, raw, raise_on_failure)
+
+
+def checked_result(nlp: CollocationNLP, raw: RawSolution, raise_on_failure: bool) -> Result:
+    """The verified Result of nlp's solution raw (nlp.problem: the problem it solves);
+    SolveError / VerificationError if raise_on_failure and it failed."""
+    problem = nlp.problem
     robot = design_robot(problem, raw)
     traj, ver = verify(nlp, raw, robot)
     keys = problem.design.keys if problem.design is not None else ()

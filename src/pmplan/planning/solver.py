@@ -135,16 +135,20 @@ def run_fatrop(
     return SolverOutput(x, lx, lg, float(sol["f"]), stats, elapsed)
 
 
-def run_ipopt(
-    nlp: dict[str, ca.MX],
-    opts: dict[str, Any],
+def ipopt_solver(nlp: dict[str, ca.MX], opts: dict[str, Any]) -> ca.Function:
+    """The IPOPT instance of ``nlp`` with nlpsol options ``opts`` (``ipopt_options``)."""
+    return ca.nlpsol("pmplan_ocp", "ipopt", nlp, opts)
+
+
+def call_ipopt(
+    solver: ca.Function,
     bounds: dict[str, np.ndarray],
     x0: np.ndarray,
     lam_x0: np.ndarray | None = None,
     lam_g0: np.ndarray | None = None,
 ) -> SolverOutput:
-    """Create the IPOPT solver and run it once; bounds: lbx, ubx, lbg, ubg."""
-    solver = ca.nlpsol("pmplan_ocp", "ipopt", nlp, opts)
+    """Run an IPOPT instance once from x0 (and the multipliers, if both given);
+    bounds: lbx, ubx, lbg, ubg."""
     args: dict[str, Any] = dict(x0=x0, **bounds)
     if lam_x0 is not None and lam_g0 is not None:
         args.update(lam_x0=lam_x0, lam_g0=lam_g0)
@@ -161,3 +165,15 @@ def run_ipopt(
         stats,
         elapsed,
     )
+
+
+def run_ipopt(
+    nlp: dict[str, ca.MX],
+    opts: dict[str, Any],
+    bounds: dict[str, np.ndarray],
+    x0: np.ndarray,
+    lam_x0: np.ndarray | None = None,
+    lam_g0: np.ndarray | None = None,
+) -> SolverOutput:
+    """Create the IPOPT solver and run it once; bounds: lbx, ubx, lbg, ubg."""
+    return call_ipopt(ipopt_solver(nlp, opts), bounds, x0, lam_x0, lam_g0)

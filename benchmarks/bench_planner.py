@@ -3,9 +3,10 @@
 Every figure is a median over --repeat runs, each in a fresh interpreter (its own peak
 memory, no shared caches but the compiled-code cache on disk). CPU times (process time)
 are printed beside wall times: on a shared machine the wall time includes waiting.
-"solver ms/it" is IPOPT's own time per iteration: the CPU time of the solve minus the
-CPU time of the function evaluations (CasADi's t_proc_nlp_* statistics), over the
-iterations; "eval ms/it" the evaluations.
+"solver ms/it" is the solver's own time per iteration: the wall time of the solve minus
+the wall time of the function evaluations (CasADi's t_wall_nlp_* statistics), over the
+iterations (wall, not CPU: OpenBLAS threads spinning inside MUMPS double the CPU time
+without shortening anything); "eval ms/it" the evaluations.
 
     .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
         [--before /path/to/old/src] [--only NAME ...]
@@ -66,11 +67,10 @@ def run(problem, **kw):
     r = pmplan.solve(problem, raise_on_failure=False, **kw)
     cpu = time.process_time() - c0
     st = r.raw.stats if r.raw is not None else {}
-    ev = sum(v for k, v in st.items() if k.startswith("t_proc_nlp"))
+    ev = sum(v for k, v in st.items() if k.startswith("t_wall_nlp"))
     it = max(r.iterations, 1)
-    solver_cpu = st.get("t_proc_solve", float("nan"))  # older trees do not measure it
     return {"build": r.build_time, "solve": r.solve_time, "iterations": r.iterations,
-            "cpu": cpu, "solver_ms_it": 1e3 * (solver_cpu - ev) / it,
+            "cpu": cpu, "solver_ms_it": 1e3 * (r.solve_time - ev) / it,
             "eval_ms_it": 1e3 * ev / it,
             "fatrop_sd_ms_it": 1e3 * st.get("t_proc_fatrop_linear_algebra", float("nan")) / it,
             "ok": bool(r.success), "status": r.status,

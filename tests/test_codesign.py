@@ -132,7 +132,14 @@ def test_point_derivatives_in_p_match_finite_differences() -> None:
                         scalar_values(base.params, keys)])  # fmt: skip
     J = np.asarray(chain.JP(z))
     mu = rng.normal(size=chain.m)
-    H = np.asarray(chain.HP(z, mu))
+    B = rng.normal(size=(chain.m, chain.m))
+    Q = B + B.T  # HP's Hessian in y: H = d2(mu.P)/dz2 + JP' Q JP
+    H = np.asarray(chain.HP(z, mu, Q))
+    y0 = np.asarray(chain.P(z)).ravel()
+    v = rng.normal(size=chain.m)
+    vjp = np.asarray(chain.VJP(z, v)).ravel()
+    np.testing.assert_allclose(vjp, J.T @ v, rtol=1e-12, atol=1e-12 * np.max(np.abs(J.T @ v)),
+                               err_msg="VJP != JP' v")  # fmt: skip
     for j in (9, 10):
         step = 1e-7 * z[j]
         zp, zm = z.copy(), z.copy()
@@ -141,11 +148,12 @@ def test_point_derivatives_in_p_match_finite_differences() -> None:
         fd = (np.asarray(chain.P(zp)) - np.asarray(chain.P(zm))).ravel() / (2 * step)
         err = np.max(np.abs(fd - J[:, j])) / np.max(np.abs(J[:, j]))
         assert err < FD_TOL, f"dP/d{keys[j - 9]}: rel. error {err:.2e} against differences"
-        gp = np.asarray(chain.JP(zp)).T @ mu
-        gm = np.asarray(chain.JP(zm)).T @ mu
+        # the gradient of mu.P + (P - P(z))' Q (P - P(z)) / 2, whose Hessian at z is H
+        gp = np.asarray(chain.JP(zp)).T @ (mu + Q @ (np.asarray(chain.P(zp)).ravel() - y0))
+        gm = np.asarray(chain.JP(zm)).T @ (mu + Q @ (np.asarray(chain.P(zm)).ravel() - y0))
         fd_h = (gp - gm) / (2 * step)
         err = np.max(np.abs(fd_h - H[:, j])) / np.max(np.abs(H[:, j]))
-        assert err < FD_TOL, f"d2(mu.P)/dz d{keys[j - 9]}: rel. error {err:.2e}"
+        assert err < FD_TOL, f"d2(mu.P)/dz d{keys[j - 9]} + JP'Q JP: rel. error {err:.2e}"
 
 
 def _dummy_problem(robot: Robot) -> Problem:

@@ -90,11 +90,15 @@ def _compiler() -> str | None:
 
 
 def compiled(
-    fns: list[ca.Function], tag: str = "pmplan", second_order: bool = False
+    fns: list[ca.Function],
+    tag: str = "pmplan",
+    second_order: bool = False,
+    jacobians: tuple[str, ...] | None = None,
 ) -> list[ca.Function]:
     """The same Functions, compiled (or the originals if compiling is not possible).
-    second_order: also the Jacobian of the Jacobian of one-input-one-output Functions
-    (so that CasADi's AD can form Hessians through them)."""
+    One-input-one-output Functions get their Jacobian compiled too (so that CasADi's AD
+    can differentiate through them), only those named in ``jacobians`` if given;
+    second_order: also the Jacobian of that Jacobian (CasADi's AD forms Hessians)."""
     if os.environ.get("PMPLAN_NO_COMPILE"):
         return list(fns)
     cc = _compiler()
@@ -107,7 +111,7 @@ def compiled(
         for fn in fns:
             cg.add(fn)
             # "jac_<name>" gives the loaded Function first derivatives too.
-            if fn.n_in() == 1 and fn.n_out() == 1:
+            if fn.n_in() == 1 and fn.n_out() == 1 and (jacobians is None or fn.name() in jacobians):
                 cg.add(fn.jacobian())
                 if second_order:
                     cg.add(fn.jacobian().jacobian())

@@ -19,6 +19,8 @@ Jacobian JP and Hessian HP (one dense block per point), joined by the chain rule
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
 
@@ -74,7 +76,8 @@ def lifted_derivatives(
     L = lam_f * nlp["f"] + ca.dot(lam_g[:n_other], g_other)
     H_other = ca.hessian(L, w)[0]
     mu = -ca.reshape(lam_g[n_other:], m, n_pts) * ca.repmat(ca.DM(1.0 / y_scale), 1, n_pts)
-    BH = _block_diagonal(chain.HP.map(n_pts)(Zw, mu), nz)
+    Q0 = ca.DM.zeros(m, m * n_pts)
+    BH = _block_diagonal(chain.HP.map(n_pts)(Zw, mu, Q0), nz)
     H = H_other + ca.mtimes(A.T, ca.mtimes(BH, A))
     hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [ca.triu(H)],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])  # fmt: skip
@@ -82,53 +85,93 @@ def lifted_derivatives(
 
 
 def inline_derivatives(
-    w: ca.MX,
-    Ys: ca.MX,
-    f: ca.MX,
-    g: ca.MX,
+    w: ca.SX,
+    Ys: ca.SX,
+    f: Any,
+    g: Any,
     chain: ChainPointFunctions,
-    Zp: ca.MX,
+    Zp: Any,
     y_scale: np.ndarray,
+    w_mx: ca.MX,
 ) -> dict[str, ca.Function]:
-    """grad_f, jac_g and hess_lag for nlpsol of min f(w, Y(w)) s.t. g(w, Y(w)), with
-    Y(w) = P(Zp) / y_scale (module docstring). Ys (m, n_pts): the symbol standing for
-    Y in f and g; Zp (nz, n_pts): P's inputs, linear in w."""
+    """grad_f, jac_g and hess_lag (Functions of w_mx) for nlpsol of min f(w, Y(w)) s.t.
+    g(w, Y(w)), Y(w) = P(Zp) / y_scale (module docstring). w, Ys (m, n_pts): the SX
+    symbols of f and g (simple expressions: their derivatives are SX, cheap to
+    evaluate); Zp (nz, n_pts): P's inputs, linear in w. When d2L/dY2 couples the outputs
+    of one point only (every shipped objective), T' L_YY T is formed inside the per-point
+    Hessian (HP's Q), without the per-point Jacobians; the gradient uses P's reverse
+    sweep (VJP)."""
     nz, n_pts = Zp.shape
     m = chain.m
     p = ca.MX.sym("p", 0)
-    A, Zw = point_inputs(w, Zp)
+    A = ca.sparsify(ca.DM(ca.Function("A", [w], [ca.jacobian(ca.vec(Zp), w)])(0)))
+    Zw = ca.reshape(ca.mtimes(A, w_mx), nz, n_pts)
     inv_ys = ca.repmat(ca.DM(1.0 / y_scale), 1, n_pts)
-    Yw = chain.P.map(n_pts)(Zw) * inv_ys  # Y(w) (m, n_pts)
-    BJ = _block_diagonal(chain.JP.map(n_pts)(Zw), nz)
-    T = ca.mtimes(ca.diag(ca.vec(inv_ys)), ca.mtimes(BJ, A))  # d vec(Y) / dw
+    Yw = chain.P.map(n_pts)(Zw) * inv_ys  # Y(w) (m, n_pts), MX
     y = ca.vec(Ys)
 
-    def at_y(name: str, exprs: list[ca.MX], *extra: ca.MX) -> list[ca.MX]:
-        """exprs of (w, Ys, extra...) with Ys := Y(w)."""
+    def at_y(name: str, exprs: list[ca.SX], *extra: ca.SX) -> tuple[list[ca.MX], list[ca.MX]]:
+        """(exprs of (w, Ys, extra...) (SX) as MX of w_mx with Ys := Y(w), the MX
+        symbols standing for extra)."""
         fn = ca.Function(name, [w, Ys, *extra], exprs)
-        out = fn(w, Yw, *extra)
-        return list(out) if isinstance(out, list | tuple) else [out]
+        mx_extra = [ca.MX.sym(f"extra{i}", *e.shape) for i, e in enumerate(extra)]
+        out = fn(w_mx, Yw, *mx_extra)
+        return list(out) if isinstance(out, list | tuple) else [out], mx_extra
 
-    f_w, f_y = ca.gradient(f, w), ca.gradient(f, y)
-    fv, gfw, gfy = at_y("grad_parts", [f, f_w, f_y])
-    grad_f = ca.Function("nlp_grad_f", [w, p], [fv, gfw + ca.mtimes(T.T, gfy)],
-                         ["x", "p"], ["f", "grad_f_x"])  # fmt: skip
-    gv, Jw, Jy = at_y("jac_parts", [g, ca.jacobian(g, w), ca.jacobian(g, y)])
-    jac_g = ca.Function("nlp_jac_g", [w, p], [gv, Jw + ca.mtimes(Jy, T)],
+    (fv, gfw, gfy), _ = at_y("grad_parts", [f, ca.gradient(f, w), ca.gradient(f, y)])
+    v = ca.reshape(gfy, m, n_pts) * inv_ys  # df/dP at every point
+    grad = gfw + ca.mtimes(A.T, ca.vec(chain.VJP.map(n_pts)(Zw, v)))
+    grad_f = ca.Function("nlp_grad_f", [w_mx, p], [fv, grad], ["x", "p"], ["f", "grad_f_x"])
+    BJ = _block_diagonal(chain.JP.map(n_pts)(Zw), nz)
+    T = ca.mtimes(ca.diag(ca.vec(inv_ys)), ca.mtimes(BJ, A))  # d vec(Y) / dw
+    (gv, Jw, Jy), _ = at_y("jac_parts", [g, ca.jacobian(g, w), ca.jacobian(g, y)])
+    jac_g = ca.Function("nlp_jac_g", [w_mx, p], [gv, Jw + ca.mtimes(Jy, T)],
                         ["x", "p"], ["g", "jac_g_x"])  # fmt: skip
+    return {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": _inline_hessian(
+        w, Ys, f, g, chain, A, Zw, T, inv_ys, w_mx, at_y)}  # fmt: skip
 
-    lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", g.numel())
+
+def _inline_hessian(
+    w: ca.SX,
+    Ys: ca.SX,
+    f: ca.SX,
+    g: ca.SX,
+    chain: ChainPointFunctions,
+    A: ca.DM,
+    Zw: ca.MX,
+    T: ca.MX,
+    inv_ys: ca.DM,
+    w_mx: ca.MX,
+    at_y: Any,
+) -> ca.Function:
+    """hess_lag of ``inline_derivatives`` (its docstring)."""
+    nz, n_pts = Zw.shape
+    m, nw = chain.m, w.numel()
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", g.numel())
+    y = ca.vec(Ys)
     L = lam_f * f + ca.dot(lam_g, g)
-    z = ca.vertcat(w, y)
-    Hz = ca.hessian(L, z)[0]
-    nw = w.numel()
-    parts = [Hz[:nw, :nw], Hz[:nw, nw:], Hz[nw:, nw:], ca.gradient(L, y)]
-    Hww, HwY, HYY, L_y = at_y("hess_parts", parts, lam_f, lam_g)
+    Hz = ca.hessian(L, ca.vertcat(w, y))[0]
+    Hww, HwY, HYY = Hz[:nw, :nw], Hz[:nw, nw:], Hz[nw:, nw:]
+    rows, cols = HYY.sparsity().get_triplet()
+    local = all(r // m == c // m for r, c in zip(rows, cols, strict=True))
+    if local:  # per point: Q = D L_YY D (D = diag(1 / y_scale)), formed inside HP
+        D = np.asarray(inv_ys[:, 0]).ravel()
+        Qs = [HYY[i * m : (i + 1) * m, i * m : (i + 1) * m] for i in range(n_pts)]
+        Q = ca.horzcat(*[ca.densify(ca.mtimes([ca.diag(D), q, ca.diag(D)])) for q in Qs])
+    else:
+        Q = ca.SX.zeros(m, m * n_pts)
+    parts = [Hww, HwY, ca.gradient(L, y), Q] + ([] if local else [HYY])
+    out, (lf, lg) = at_y("hess_parts", parts, lam_f, lam_g)
+    Hww_, HwY_, L_y, Q_ = out[:4]
     mu = ca.reshape(L_y, m, n_pts) * inv_ys  # dL/dP at every point
-    BH = _block_diagonal(chain.HP.map(n_pts)(Zw, mu), nz)
-    cross = ca.mtimes(HwY, T)
-    H = Hww + cross + cross.T + ca.mtimes(T.T, ca.mtimes(HYY, T)) + ca.mtimes(A.T, ca.mtimes(BH, A))
-    hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [ca.triu(H)],
+    BH = _block_diagonal(chain.HP.map(n_pts)(Zw, mu, Q_), nz)
+    H = Hww_ + ca.mtimes(A.T, ca.mtimes(BH, A))
+    if HwY.nnz():  # e.g. a free duration's interval lengths times the forces
+        cross = ca.mtimes(HwY_, T)
+        H = H + cross + cross.T
+    if not local:
+        H = H + ca.mtimes(T.T, ca.mtimes(out[4], T))
+    p = ca.MX.sym("p", 0)
+    return ca.Function("nlp_hess_l", [w_mx, p, lf, lg], [ca.triu(H)],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])  # fmt: skip
-    return {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess}

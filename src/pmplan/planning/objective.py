@@ -97,7 +97,7 @@ def normalized_objective(
     """(J, refs): J = sum_i weight_i term_i / ref_i; ref_i: fixed_refs[name] or the term's
     value on the initial guess (values0, in the order of terms), 1 if not positive."""
     refs: dict[str, float] = {}
-    J: ca.MX = ca.MX(0.0)
+    J: ca.MX = 0.0 * next(iter(terms.values())) if terms else ca.MX(0.0)  # SX or MX
     for i, name in enumerate(terms):
         ref = float(fixed_refs.get(name, values0[i]))
         ref = ref if np.isfinite(ref) and ref > 0 else 1.0

@@ -183,10 +183,15 @@ def _deformation_columns(
 
 
 def verify(
-    nlp: CollocationNLP, raw: RawSolution, robot: Robot | None = None
+    nlp: CollocationNLP,
+    raw: RawSolution,
+    robot: Robot | None = None,
+    deformation_columns: bool = True,
 ) -> tuple[Trajectory, Verification]:
     """Re-evaluate the solution with the model of ``robot`` (default: the problem's; with
-    [design]: the robot of the optimal parameters, ``design_robot``) on the dense grid."""
+    [design]: the robot of the optimal parameters, ``design_robot``) on the dense grid;
+    deformation_columns: add the links' deflection and twist to the trajectory (not part
+    of the verification)."""
     problem = nlp.problem
     robot = robot if robot is not None else design_robot(problem, raw)
     lim = problem.limits
@@ -249,7 +254,8 @@ def verify(
         and b_err <= 1e-6
     )
     extra = motion_columns(P, q, q_d, f)
-    extra.update(_deformation_columns(problem, robot, eta, eta_d, eta_dd))
+    if deformation_columns:
+        extra.update(_deformation_columns(problem, robot, eta, eta_d, eta_dd))
     traj = Trajectory(t, eta, eta_d, eta_dd, extra)
     ver = Verification(max_v, worst, fdiff, fdiff / peak, b_err, passed, violations)
     return traj, ver
@@ -354,12 +360,15 @@ def _solve_once(
     return checked_result(nlp, raw, raise_on_failure)
 
 
-def checked_result(nlp: CollocationNLP, raw: RawSolution, raise_on_failure: bool) -> Result:
+def checked_result(
+    nlp: CollocationNLP, raw: RawSolution, raise_on_failure: bool, deformation_columns: bool = True
+) -> Result:
     """The verified Result of nlp's solution raw (nlp.problem: the problem it solves);
-    SolveError / VerificationError if raise_on_failure and it failed."""
+    SolveError / VerificationError if raise_on_failure and it failed; deformation_columns:
+    as ``verify``."""
     problem = nlp.problem
     robot = design_robot(problem, raw)
-    traj, ver = verify(nlp, raw, robot)
+    traj, ver = verify(nlp, raw, robot, deformation_columns)
     keys = problem.design.keys if problem.design is not None else ()
     result = Result(
         name=problem.name,

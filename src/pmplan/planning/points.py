@@ -70,12 +70,15 @@ class ChainPointFunctions:
     """The model at one point as a function of the chain state x (3n,) (with [design]:
     z = (x, p) (3n + k,), the design parameters p [SI] appended):
     P: x -> y (m,), the point function's outputs stacked (rows by ``slices``);
-    JP: x -> dy/dx (m, 3n); HP: (x, mu (m,)) -> d^2(mu . y)/dx^2 (3n, 3n);
+    JP: x -> dy/dx (m, 3n); HP: (x, mu (m,), Q (m, m)) -> d^2(mu . y)/dx^2 + JP' Q JP
+    (3n, 3n) (the Hessian of a function of y at one point, mu its gradient and Q its
+    Hessian in y); VJP: (x, v (m,)) -> JP' v (3n,) (one reverse sweep);
     P_sx: P before compiling (see ``second_order_point``)."""
 
     P: ca.Function
     JP: ca.Function
     HP: ca.Function
+    VJP: ca.Function
     m: int
     slices: dict[str, slice]
     P_sx: ca.Function | None = None
@@ -107,14 +110,17 @@ def _build_chain(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFun
         k += o.numel()
     y = ca.vertcat(*outs)
     mu = ca.SX.sym("mu", k)
+    Q = ca.SX.sym("Q", k, k)
+    v = ca.SX.sym("v", k)
+    J = ca.jacobian(y, x)
     P = ca.Function("pm_point", [x], [ca.cse(y)])
-    JP = ca.Function("pm_point_jac", [x], [ca.cse(ca.densify(ca.jacobian(y, x)))])
-    HP = ca.Function(
-        "pm_point_hess", [x, mu], [ca.cse(ca.densify(ca.hessian(ca.dot(mu, y), x)[0]))]
-    )
+    JP = ca.Function("pm_point_jac", [x], [ca.cse(ca.densify(J))])
+    H = ca.hessian(ca.dot(mu, y), x)[0] + ca.mtimes([J.T, Q, J])
+    HP = ca.Function("pm_point_hess", [x, mu, Q], [ca.cse(ca.densify(H))])
+    VJP = ca.Function("pm_point_vjp", [x, v], [ca.cse(ca.densify(ca.jtimes(y, x, v, True)))])
     P_sx = P
-    P, JP, HP = compiled([P, JP, HP], tag="pm_point")
-    return ChainPointFunctions(P, JP, HP, k, slices, P_sx)
+    P, JP, HP, VJP = compiled([P, JP, HP, VJP], tag="pm_point", jacobians=("pm_point",))
+    return ChainPointFunctions(P, JP, HP, VJP, k, slices, P_sx)
 
 
 _SECOND: LRUCache[ca.Function] = LRUCache(CHAIN_CACHE_SIZE)

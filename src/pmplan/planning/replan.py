@@ -39,11 +39,20 @@ class Replanner:
     """One problem, re-solved from moved boundary states (module docstring).
 
     problem: a fixed-duration or free-duration problem without a path (IPOPT); extra:
-    the deformation point function (default: as ``pmplan.solve``). build_time [s]: the
-    one build; ``last``: the latest successful Result (the next solve starts from it).
+    the deformation point function (default: as ``pmplan.solve``); deformation_columns:
+    whether the Results' trajectories carry the links' deflection and twist (off by
+    default: a quarter to a half of a short re-plan's verification time; the limits and
+    forces are verified either way). build_time [s]: the one build; ``last``: the latest
+    successful Result (the next solve starts from it).
     """
 
-    def __init__(self, problem: Problem, extra: ca.Function | None = None) -> None:
+    def __init__(
+        self,
+        problem: Problem,
+        extra: ca.Function | None = None,
+        deformation_columns: bool = False,
+    ) -> None:
+        self.deformation_columns = deformation_columns
         if problem.path is not None:
             raise ConfigError(problem.source, "path", "given",
                               "re-planning moves boundary states; a path has none")  # fmt: skip
@@ -52,7 +61,7 @@ class Replanner:
                               problem.transcription.solver, "the Replanner runs IPOPT")  # fmt: skip
         self.problem = problem
         self._fixed = not problem.horizon.free
-        T = float(problem.horizon.duration) if self._fixed else problem.horizon.guess
+        T = float(problem.horizon.duration or 0.0) if self._fixed else problem.horizon.guess
         base = problem
         if self._fixed:  # the duration as bounds on H: free within [lower, T] when built
             base = dataclasses.replace(
@@ -137,7 +146,7 @@ class Replanner:
         out = call_ipopt(self._solver(warm), bounds, np.clip(x0, nlp.lbx, nlp.ubx),
                          lam_x0, lam_g0)  # fmt: skip
         raw = nlp.raw_solution(out.x, out.stats, out.f, out.elapsed, out.lam_x, out.lam_g)
-        result = checked_result(nlp, raw, raise_on_failure)
+        result = checked_result(nlp, raw, raise_on_failure, self.deformation_columns)
         result.build_time = 0.0
         if result.success:
             self.last = result

@@ -262,8 +262,13 @@ def build(
     N, n, grid, sc, chain = problem.transcription.intervals, s["n"], s["grid"], s["sc"], s["chain"]
     nx = 3 * n
     lay = make_layout(problem, nx, n, chain.m, grid)
-    w = ca.MX.sym("w", lay.size)
-    hk = lay.view(w, "H") * (sc.T_ref / N) if "H" in lay else ca.MX(np.full(N, sc.T_ref / N))
+    lifted = problem.transcription.lifted
+    # inline: everything but the model is simple in (w, Y): SX, whose derivatives are
+    # cheap to evaluate; the NLP itself is MX in w_mx (the model is a compiled call)
+    sym: Any = ca.MX if lifted else ca.SX  # the expressions below are of this type
+    w: Any = sym.sym("w", lay.size)
+    w_mx: ca.MX = w if lifted else ca.MX.sym("w", lay.size)
+    hk: Any = lay.view(w, "H") * (sc.T_ref / N) if "H" in lay else sym(np.full(N, sc.T_ref / N))
     T = ca.sum1(hk)
     Xb = ca.diag(ca.DM(sc.x)) @ lay.view(w, "X")
     d1 = len(s["tau"])
@@ -272,10 +277,9 @@ def build(
     U = ca.diag(ca.DM(sc.u)) @ lay.view(w, "U")
     Xp = grid.states(X, X_end)
     E, Ed, Edd = s["to_eta"].map(grid.n_pts)(Xp)
-    lifted = problem.transcription.lifted
-    Ys = lay.view(w, "Y") if lifted else ca.MX.sym("Ys", chain.m, grid.n_pts)
+    Ys: Any = lay.view(w, "Y") if lifted else ca.SX.sym("Ys", chain.m, grid.n_pts)
     Y = ca.repmat(ca.DM(sc.y), 1, grid.n_pts) * Ys
-    p_si = ca.DM(sc.p) * lay.view(w, "design") if "design" in lay else ca.MX.zeros(0)
+    p_si = ca.DM(sc.p) * lay.view(w, "design") if "design" in lay else sym.zeros(0)
     Zp = ca.vertcat(Xp, ca.repmat(p_si, 1, grid.n_pts)) if "design" in lay else Xp
     pts = {name: Y[sl, :] for name, sl in chain.slices.items()}
 
@@ -300,15 +304,16 @@ def build(
     g_other = cons.g()
     fatrop = problem.transcription.solver == "fatrop"
     P = second_order_point(chain) if fatrop else chain.P  # fatrop: CasADi's AD throughout
-    Yw = P.map(grid.n_pts)(Zp) / ca.repmat(ca.DM(sc.y), 1, grid.n_pts)  # Y(w), scaled
+    Zp_mx = Zp if lifted else ca.Function("Zp", [w], [Zp])(w_mx)
+    Yw = P.map(grid.n_pts)(Zp_mx) / ca.repmat(ca.DM(sc.y), 1, grid.n_pts)  # Y(w), scaled
     if lifted:
         cons.add("lifted", Ys - Yw, 0.0, 0.0, "Y - P(x) / y_scale")
 
     x0 = initial_guess(problem, lay, grid, chain, sc, s["tau"], n)
     lbx, ubx = gs.fill_bounds(lay, problem, sc)
     term_vec = ca.vertcat(*terms.values()) if terms else ca.MX.zeros(0)
-    term_w = term_vec if lifted else ca.Function("terms_y", [w, Ys], [term_vec])(w, Yw)
-    values0 = np.asarray(ca.Function("terms", [w], [term_w])(x0)).ravel()
+    term_w = term_vec if lifted else ca.Function("terms_y", [w, Ys], [term_vec])(w_mx, Yw)
+    values0 = np.asarray(ca.Function("terms", [w_mx], [term_w])(x0)).ravel()
     fixed_refs = {"force_peak": sc.f_ref, "deformation_peak": sc.dref, **(term_refs or {})}
     J, term_refs = normalized_objective(problem, terms, values0, fixed_refs)
     point_names = ["E", "Ed", "Edd", *pts]
@@ -319,11 +324,12 @@ def build(
         derivatives = {} if fatrop else lifted_derivatives(
             {"x": w, "f": J, "g": g_all}, g_other, chain, Zp, lay["Y"], sc.y)  # fmt: skip
     else:
-        derivatives = {} if fatrop else inline_derivatives(w, Ys, J, g_all, chain, Zp, sc.y)
-        J, g_all, *outs = ca.Function("at_y", [w, Ys], [J, g_all, *outs])(w, Yw)
-    unpack = ca.Function("unpack", [w], outs, ["w"],
+        derivatives = {} if fatrop else inline_derivatives(w, Ys, J, g_all, chain, Zp, sc.y,
+                                                           w_mx)  # fmt: skip
+        J, g_all, *outs = ca.Function("at_y", [w, Ys], [J, g_all, *outs])(w_mx, Yw)
+    unpack = ca.Function("unpack", [w_mx], outs, ["w"],
                          ["T", "X", "X_end", "U", *point_names, "terms", *tail_names])  # fmt: skip
-    nlp = {"x": w, "f": J, "g": g_all}
+    nlp = {"x": w_mx, "f": J, "g": g_all}
     lbg, ubg = cons.bounds()
     out = CollocationNLP(
         problem=problem, nlp=nlp, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, unpack=unpack,

@@ -68,3 +68,38 @@ def test_chain_cache_bounded_and_reused(tmp_path, monkeypatch):
     assert evicted() is None, "an evicted design's functions are still held somewhere"
     again = chain(0)  # evicted long ago: rebuilt
     assert cache.misses == DESIGNS + 1 and again.m == last.m, "design 0 was not rebuilt"
+
+
+def test_keyed_library_loads_without_building(tmp_path, monkeypatch):
+    """A library cached under a key of what it is built from loads back without calling
+    the builder; another key builds; a library others could write is not loaded."""
+    import casadi as ca
+
+    from pmplan.planning import compiled as cp
+
+    monkeypatch.delenv("PMPLAN_NO_COMPILE", raising=False)
+    monkeypatch.setenv("PMPLAN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(cp, "_LOADED", {})
+    x = ca.SX.sym("x", 2)
+    calls: list[str] = []
+
+    def build(tag: str) -> list[ca.Function]:
+        calls.append(tag)
+        return [ca.Function("kt_f", [x], [ca.vertcat(x[0] * x[1], ca.sin(x[0]))])]
+
+    first = cp.keyed_compiled("model-a", "kt", ["kt_f"], lambda: build("a"))
+    assert first is not None and calls == ["a"], f"first call: built {calls}"
+    (alias,) = (tmp_path / "cache").glob("kt_k*.so")  # model-a's library under its key
+    monkeypatch.setattr(cp, "_LOADED", {})  # as in a fresh process
+    again = cp.keyed_compiled("model-a", "kt", ["kt_f"], lambda: build("again"))
+    assert again is not None and calls == ["a"], f"a cached key was rebuilt: {calls}"
+    z = [0.3, -1.2]
+    ref = [0.3 * -1.2, float(ca.sin(0.3))]
+    got = [float(v) for v in ca.vertsplit(again[0](z))]
+    assert got == pytest.approx(ref, rel=1e-14), f"loaded library computes {got}, not {ref}"
+    cp.keyed_compiled("model-b", "kt", ["kt_f"], lambda: build("b"))
+    assert calls == ["a", "b"], f"another key did not build: {calls}"
+    alias.chmod(0o722)  # writable by others: never loaded, rebuilt instead
+    monkeypatch.setattr(cp, "_LOADED", {})
+    cp.keyed_compiled("model-a", "kt", ["kt_f"], lambda: build("unsafe"))
+    assert calls[-1] == "unsafe", f"a library others can write was loaded: {calls}"

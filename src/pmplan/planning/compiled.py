@@ -28,11 +28,14 @@ import stat
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compiled", "cache_dir", "private_cache_dir"]
+from pmplan.planning.cache import digest
+
+__all__ = ["compiled", "cache_dir", "keyed_compiled", "private_cache_dir"]
 
 _LOADED: dict[str, list[ca.Function]] = {}
 
@@ -99,13 +102,70 @@ def compiled(
     One-input-one-output Functions get their Jacobian compiled too (so that CasADi's AD
     can differentiate through them), only those named in ``jacobians`` if given;
     second_order: also the Jacobian of that Jacobian (CasADi's AD forms Hessians)."""
-    if os.environ.get("PMPLAN_NO_COMPILE"):
+    lib = _library(fns, tag, second_order, jacobians)
+    if lib is None:
         return list(fns)
+    key = str(lib)
+    if key not in _LOADED:
+        _LOADED[key] = [ca.external(fn.name(), key) for fn in fns]
+    return _LOADED[key]
+
+
+def _flags() -> list[str]:
+    return os.environ.get("PMPLAN_CFLAGS", "-O0").split()
+
+
+def keyed_compiled(
+    key: str,
+    tag: str,
+    names: list[str],
+    build: Callable[[], list[ca.Function]],
+    jacobians: tuple[str, ...] | None = None,
+) -> list[ca.Function] | None:
+    """The Functions ``names`` compiled, found by a key of what they are built from
+    (e.g. the serialized model and the code that derives them) so that a cached library
+    is loaded without building them: ``build()`` runs only on a miss (then compiled as
+    ``compiled`` does, and the library kept under the key too). None when nothing can be
+    compiled or cached (the caller uses the VM)."""
+    if os.environ.get("PMPLAN_NO_COMPILE") or _compiler() is None:
+        return None
+    full = digest(key, " ".join(_flags()), ca.CasadiMeta.version())[:20]
+    directory = private_cache_dir()
+    if directory is None:
+        return None
+    alias = directory / f"{tag}_k{full}.so"
+    if str(alias) in _LOADED:
+        return _LOADED[str(alias)]
+    if not _loadable(alias):
+        fns = build()
+        lib = _library(fns, tag, False, jacobians)
+        if lib is None:
+            return None
+        with tempfile.TemporaryDirectory(dir=directory) as tmp:
+            copy = Path(tmp, alias.name)
+            shutil.copyfile(lib, copy)
+            copy.chmod(0o700)
+            os.replace(copy, alias)  # atomic, as in _library
+    loaded = [ca.external(n, str(alias)) for n in names]
+    _LOADED[str(alias)] = loaded
+    return loaded
+
+
+def _library(
+    fns: list[ca.Function],
+    tag: str,
+    second_order: bool,
+    jacobians: tuple[str, ...] | None,
+) -> Path | None:
+    """The cached library of fns (compiled on a miss), keyed by its C source and the
+    flags; None (with a warning) when it cannot be had."""
+    if os.environ.get("PMPLAN_NO_COMPILE"):
+        return None
     cc = _compiler()
     if cc is None:
-        warnings.warn("no C compiler found: using CasADi's virtual machine (slower)", stacklevel=2)
-        return list(fns)
-    flags = os.environ.get("PMPLAN_CFLAGS", "-O0").split()
+        warnings.warn("no C compiler found: using CasADi's virtual machine (slower)", stacklevel=3)
+        return None
+    flags = _flags()
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{tag}.c")
         for fn in fns:
@@ -118,19 +178,17 @@ def compiled(
         cg.generate(tmp + os.sep)
         source = Path(tmp, f"{tag}.c").read_bytes()
     key = hashlib.sha256(source + " ".join(flags).encode()).hexdigest()[:16]
-    if key in _LOADED:
-        return _LOADED[key]
     directory = private_cache_dir()
     if directory is None:
-        return list(fns)
+        return None
     lib = directory / f"{tag}_{key}.so"
     if (lib.exists() or lib.is_symlink()) and not _loadable(lib):
         warnings.warn(
             f"compile cache: {lib} is not a regular file private to this user: not loaded; "
             "using CasADi's virtual machine (slower)",
-            stacklevel=2,
+            stacklevel=3,
         )
-        return list(fns)
+        return None
     if not lib.exists():
         with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
             src = Path(tmp, f"{tag}.c")
@@ -148,11 +206,9 @@ def compiled(
                 warnings.warn(
                     f"compiling {tag} failed ({detail.strip()[:200]}): using CasADi's "
                     "virtual machine (slower)",
-                    stacklevel=2,
+                    stacklevel=3,
                 )
-                return list(fns)
+                return None
             out.chmod(0o700)  # private whatever the umask (see _loadable)
             os.replace(out, lib)  # atomic: concurrent builds of the same key agree
-    loaded = [ca.external(fn.name(), str(lib)) for fn in fns]
-    _LOADED[key] = loaded
-    return loaded
+    return lib

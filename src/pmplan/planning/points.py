@@ -9,8 +9,11 @@ composition P(x) with its Jacobian and the Hessian of mu . P, compiled once
 
 from __future__ import annotations
 
+import hashlib
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -23,7 +26,7 @@ from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import quintic
 from pmplan.planning.cache import LRUCache, digest
 from pmplan.planning.chain import chain_to_eta as chain_to_eta  # re-export
-from pmplan.planning.compiled import compiled
+from pmplan.planning.compiled import compiled, keyed_compiled
 from pmplan.planning.problem import Problem
 
 
@@ -73,7 +76,7 @@ class ChainPointFunctions:
     JP: x -> dy/dx (m, 3n); HP: (x, mu (m,), Q (m, m)) -> d^2(mu . y)/dx^2 + JP' Q JP
     (3n, 3n) (the Hessian of a function of y at one point, mu its gradient and Q its
     Hessian in y); VJP: (x, v (m,)) -> JP' v (3n,) (one reverse sweep);
-    P_sx: P before compiling (see ``second_order_point``)."""
+    sx: builds P as an SX Function, before compiling (see ``second_order_point``)."""
 
     P: ca.Function
     JP: ca.Function
@@ -81,7 +84,7 @@ class ChainPointFunctions:
     VJP: ca.Function
     m: int
     slices: dict[str, slice]
-    P_sx: ca.Function | None = None
+    sx: Callable[[], ca.Function] | None = None
 
 
 #: Pairs (robot's point function, chain map) whose compiled functions are kept, least
@@ -101,13 +104,33 @@ def chain_point_functions(pf: ca.Function, to_eta: ca.Function, nx: int) -> Chai
 
 def _build_chain(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFunctions:
     n_p = pf.size1_in(3) if pf.n_in() == 4 else 0
+    slices, k = {}, 0
+    for i in range(pf.n_out()):
+        slices[pf.name_out(i)] = slice(k, k + pf.numel_out(i))
+        k += pf.numel_out(i)
+    names = ["pm_point", "pm_point_jac", "pm_point_hess", "pm_point_vjp"]
+    # The compiled library is found by what it is derived from (the model, the chain map,
+    # the code below): a cached one loads without forming the derivatives (about 0.5 s).
+    key = digest(pf.serialize(), to_eta.serialize(), str(nx), _CODE_FINGERPRINT)
+    fns = keyed_compiled(key, "pm_point", names, lambda: _chain_sx(pf, to_eta, nx, n_p, k),
+                         jacobians=("pm_point",))  # fmt: skip
+    if fns is None:
+        fns = _chain_sx(pf, to_eta, nx, n_p, k)
+    P, JP, HP, VJP = fns
+    return ChainPointFunctions(
+        P, JP, HP, VJP, k, slices, lambda: _chain_sx(pf, to_eta, nx, n_p, k)[0]
+    )
+
+
+#: What the compiled point functions depend on besides the model: this module's code.
+_CODE_FINGERPRINT = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+def _chain_sx(pf: ca.Function, to_eta: ca.Function, nx: int, n_p: int, k: int) -> list[ca.Function]:
+    """P, JP, HP, VJP of ``ChainPointFunctions`` as SX Functions (cse'd)."""
     x = ca.SX.sym("x", nx + n_p)
     res = pf(*to_eta(x[:nx]), x[nx:]) if n_p else pf(*to_eta(x))
     outs: list[Any] = list(res) if isinstance(res, list | tuple) else [res]
-    slices, k = {}, 0
-    for i, o in enumerate(outs):
-        slices[pf.name_out(i)] = slice(k, k + o.numel())
-        k += o.numel()
     y = ca.vertcat(*outs)
     mu = ca.SX.sym("mu", k)
     Q = ca.SX.sym("Q", k, k)
@@ -118,9 +141,7 @@ def _build_chain(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFun
     H = ca.hessian(ca.dot(mu, y), x)[0] + ca.mtimes([J.T, Q, J])
     HP = ca.Function("pm_point_hess", [x, mu, Q], [ca.cse(ca.densify(H))])
     VJP = ca.Function("pm_point_vjp", [x, v], [ca.cse(ca.densify(ca.jtimes(y, x, v, True)))])
-    P_sx = P
-    P, JP, HP, VJP = compiled([P, JP, HP, VJP], tag="pm_point", jacobians=("pm_point",))
-    return ChainPointFunctions(P, JP, HP, VJP, k, slices, P_sx)
+    return [P, JP, HP, VJP]
 
 
 _SECOND: LRUCache[ca.Function] = LRUCache(CHAIN_CACHE_SIZE)
@@ -129,7 +150,7 @@ _SECOND: LRUCache[ca.Function] = LRUCache(CHAIN_CACHE_SIZE)
 def second_order_point(chain: ChainPointFunctions) -> ca.Function:
     """P compiled with its first and second derivatives (for solvers that form the
     Hessian by CasADi's AD, fatrop), cached per P (the last CHAIN_CACHE_SIZE)."""
-    P = chain.P_sx if chain.P_sx is not None else chain.P
+    P = chain.sx() if chain.sx is not None else chain.P
     key = digest(P.serialize(), str(bool(os.environ.get("PMPLAN_NO_COMPILE"))))
     return _SECOND.get_or_build(key, lambda: compiled([P], tag="pm_point2", second_order=True)[0])
 

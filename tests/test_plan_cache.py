@@ -103,3 +103,48 @@ def test_keyed_library_loads_without_building(tmp_path, monkeypatch):
     monkeypatch.setattr(cp, "_LOADED", {})
     cp.keyed_compiled("model-a", "kt", ["kt_f"], lambda: build("unsafe"))
     assert calls[-1] == "unsafe", f"a library others can write was loaded: {calls}"
+
+
+#: how long the background -O1 build of a two-line function may take [s]
+BACKGROUND_WAIT = 60.0
+
+
+def test_background_build_is_loaded_by_the_next_process(tmp_path, monkeypatch):
+    """With PMPLAN_CFLAGS unset, a miss compiles at -O0 at once and at -O1 in the
+    background; once that is done, the next load (a fresh process: _LOADED emptied)
+    takes the -O1 library without building."""
+    import time
+
+    import casadi as ca
+
+    from pmplan.planning import compiled as cp
+
+    monkeypatch.delenv("PMPLAN_NO_COMPILE", raising=False)
+    monkeypatch.delenv("PMPLAN_CFLAGS", raising=False)
+    monkeypatch.setenv("PMPLAN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(cp, "_LOADED", {})
+    x = ca.SX.sym("x", 2)
+    calls: list[str] = []
+
+    def build() -> list[ca.Function]:
+        calls.append("build")
+        return [ca.Function("bg_f", [x], [ca.vertcat(x[0] ** 3, ca.cos(x[1]))])]
+
+    first = cp.keyed_compiled("model-bg", "bg", ["bg_f"], build)
+    assert first is not None and calls == ["build"]
+    deadline = time.monotonic() + BACKGROUND_WAIT
+    libs: list = []
+    while time.monotonic() < deadline:
+        libs = sorted((tmp_path / "cache").glob("bg_k*.so"))
+        if len(libs) == 2 and not list((tmp_path / "cache").glob("*.building")):
+            break
+        time.sleep(0.2)
+    assert len(libs) == 2, f"no background library after {BACKGROUND_WAIT} s: {libs}"
+    monkeypatch.setattr(cp, "_LOADED", {})
+    again = cp.keyed_compiled("model-bg", "bg", ["bg_f"], build)
+    assert again is not None and calls == ["build"], f"rebuilt: {calls}"
+    (loaded,) = cp._LOADED
+    o1 = cp.digest("model-bg", " ".join(cp.BACKGROUND_FLAGS), ca.CasadiMeta.version())[:20]
+    assert loaded.endswith(f"bg_k{o1}.so"), f"loaded {loaded}, not the -O1 library"
+    got = [float(v) for v in ca.vertsplit(again[0]([2.0, 0.5]))]
+    assert got == pytest.approx([8.0, float(ca.cos(0.5))], rel=1e-14), got

@@ -6,7 +6,10 @@ and iteration) runs 6-15 times faster compiled. ``compiled(fns)`` generates C
 for the Functions, compiles it once (``gcc -O0`` by default: about 2 s; set
 PMPLAN_CFLAGS, e.g. "-O1", for faster code that takes longer to compile) into
 ``$PMPLAN_CACHE`` (default ``$XDG_CACHE_HOME/pmplan`` or ``~/.cache/pmplan``), keyed
-by the hash of the source, and loads it back. Without a working compiler the
+by the hash of the source, and loads it back. ``keyed_compiled`` (the planner's point
+functions) finds a library by a key of what it is built from, without building it, and
+with PMPLAN_CFLAGS unset also compiles it at -O1 in the background (about 30 s for the
+paper robot; its Hessian then evaluates 2x faster) for later processes. Without a working compiler the
 Functions are returned as they are, with a warning: results are the same, only slower.
 
 The cache holds code that is loaded into the process, so it must be private: the
@@ -23,10 +26,12 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shlex
 import shutil
 import stat
 import subprocess
 import tempfile
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -115,6 +120,13 @@ def _flags() -> list[str]:
     return os.environ.get("PMPLAN_CFLAGS", "-O0").split()
 
 
+#: The optimized build that ``keyed_compiled`` makes in the background (measured on the
+#: planner's point Hessian: 2x faster than -O0, 30 s of gcc against 2 s).
+BACKGROUND_FLAGS = ["-O1"]
+#: A background build older than this [s] is taken as dead (its marker is ignored).
+BACKGROUND_STALE = 600.0
+
+
 def keyed_compiled(
     key: str,
     tag: str,
@@ -126,19 +138,35 @@ def keyed_compiled(
     (e.g. the serialized model and the code that derives them) so that a cached library
     is loaded without building them: ``build()`` runs only on a miss (then compiled as
     ``compiled`` does, and the library kept under the key too). None when nothing can be
-    compiled or cached (the caller uses the VM)."""
+    compiled or cached (the caller uses the VM).
+
+    With PMPLAN_CFLAGS unset, the best cached level is loaded (BACKGROUND_FLAGS, else
+    -O0); on a miss the library is compiled at -O0 at once and at BACKGROUND_FLAGS in a
+    detached, niced background process, for the next process to load. With PMPLAN_CFLAGS
+    set, exactly those flags, in the foreground."""
     if os.environ.get("PMPLAN_NO_COMPILE") or _compiler() is None:
         return None
-    full = digest(key, " ".join(_flags()), ca.CasadiMeta.version())[:20]
     directory = private_cache_dir()
     if directory is None:
         return None
-    alias = directory / f"{tag}_k{full}.so"
-    if str(alias) in _LOADED:
-        return _LOADED[str(alias)]
-    if not _loadable(alias):
+    explicit = "PMPLAN_CFLAGS" in os.environ
+    levels = [_flags()] if explicit else [BACKGROUND_FLAGS, ["-O0"]]
+
+    def alias_of(flags: list[str]) -> Path:
+        full = digest(key, " ".join(flags), ca.CasadiMeta.version())[:20]
+        return directory / f"{tag}_k{full}.so"
+
+    for flags in levels:
+        alias = alias_of(flags)
+        if str(alias) in _LOADED:
+            return _LOADED[str(alias)]
+        if _loadable(alias):
+            break
+    else:
+        flags = levels[-1]
+        alias = alias_of(flags)
         fns = build()
-        lib = _library(fns, tag, False, jacobians)
+        lib = _library(fns, tag, False, jacobians, flags)
         if lib is None:
             return None
         with tempfile.TemporaryDirectory(dir=directory) as tmp:
@@ -146,26 +174,46 @@ def keyed_compiled(
             shutil.copyfile(lib, copy)
             copy.chmod(0o700)
             os.replace(copy, alias)  # atomic, as in _library
+        if not explicit:
+            _compile_later(_source(fns, tag, False, jacobians), alias_of(BACKGROUND_FLAGS))
     loaded = [ca.external(n, str(alias)) for n in names]
     _LOADED[str(alias)] = loaded
     return loaded
 
 
-def _library(
-    fns: list[ca.Function],
-    tag: str,
-    second_order: bool,
-    jacobians: tuple[str, ...] | None,
-) -> Path | None:
-    """The cached library of fns (compiled on a miss), keyed by its C source and the
-    flags; None (with a warning) when it cannot be had."""
-    if os.environ.get("PMPLAN_NO_COMPILE"):
-        return None
+def _compile_later(source: bytes, alias: Path) -> None:
+    """Compile source at BACKGROUND_FLAGS into alias in a detached, niced process (one
+    at a time per alias: a marker file, ignored after BACKGROUND_STALE seconds)."""
     cc = _compiler()
-    if cc is None:
-        warnings.warn("no C compiler found: using CasADi's virtual machine (slower)", stacklevel=3)
-        return None
-    flags = _flags()
+    marker = alias.with_suffix(".building")
+    try:
+        if marker.exists() and time.time() - marker.stat().st_mtime < BACKGROUND_STALE:
+            return
+        work = Path(tempfile.mkdtemp(dir=alias.parent))
+        marker.write_text(str(os.getpid()))
+    except OSError:
+        return
+    src, out = work / "src.c", work / alias.name
+    src.write_bytes(source)
+    script = (
+        f"{shlex.quote(str(cc))} {' '.join(BACKGROUND_FLAGS)} -shared -fPIC {shlex.quote(str(src))}"
+        f" -o {shlex.quote(str(out))} -lm && chmod 700 {shlex.quote(str(out))} && "
+        f"mv -f {shlex.quote(str(out))} {shlex.quote(str(alias))}; "
+        f"rm -rf {shlex.quote(str(work))} {shlex.quote(str(marker))}"
+    )
+    try:
+        subprocess.Popen(["nice", "-n", "10", "sh", "-c", script], start_new_session=True,
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL)  # fmt: skip
+    except OSError:
+        shutil.rmtree(work, ignore_errors=True)
+        marker.unlink(missing_ok=True)
+
+
+def _source(
+    fns: list[ca.Function], tag: str, second_order: bool, jacobians: tuple[str, ...] | None
+) -> bytes:
+    """The C source of fns (and the Jacobians ``compiled`` adds)."""
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{tag}.c")
         for fn in fns:
@@ -176,7 +224,26 @@ def _library(
                 if second_order:
                     cg.add(fn.jacobian().jacobian())
         cg.generate(tmp + os.sep)
-        source = Path(tmp, f"{tag}.c").read_bytes()
+        return Path(tmp, f"{tag}.c").read_bytes()
+
+
+def _library(
+    fns: list[ca.Function],
+    tag: str,
+    second_order: bool,
+    jacobians: tuple[str, ...] | None,
+    flags: list[str] | None = None,
+) -> Path | None:
+    """The cached library of fns (compiled on a miss), keyed by its C source and the
+    flags (default: PMPLAN_CFLAGS or -O0); None (with a warning) when it cannot be had."""
+    if os.environ.get("PMPLAN_NO_COMPILE"):
+        return None
+    cc = _compiler()
+    if cc is None:
+        warnings.warn("no C compiler found: using CasADi's virtual machine (slower)", stacklevel=3)
+        return None
+    flags = flags if flags is not None else _flags()
+    source = _source(fns, tag, second_order, jacobians)
     key = hashlib.sha256(source + " ".join(flags).encode()).hexdigest()[:16]
     directory = private_cache_dir()
     if directory is None:

@@ -9,8 +9,9 @@ PMPLAN_CFLAGS, e.g. "-O1", for faster code that takes longer to compile) into
 by the hash of the source, and loads it back. ``keyed_compiled`` (the planner's point
 functions) finds a library by a key of what it is built from, without building it, and
 with PMPLAN_CFLAGS unset also compiles it at -O1 in the background (about 30 s for the
-paper robot; its Hessian then evaluates 2x faster) for later processes. Without a working compiler the
-Functions are returned as they are, with a warning: results are the same, only slower.
+paper robot; its Hessian then evaluates 2x faster) for later processes. Without a
+working compiler the Functions are returned as they are, with a warning: results are the
+same, only slower.
 
 The cache holds code that is loaded into the process, so it must be private: the
 directory is created 0700, and is used only if it is owned by the current user and
@@ -156,6 +157,7 @@ def keyed_compiled(
         full = digest(key, " ".join(flags), ca.CasadiMeta.version())[:20]
         return directory / f"{tag}_k{full}.so"
 
+    fns: list[ca.Function] | None = None
     for flags in levels:
         alias = alias_of(flags)
         if str(alias) in _LOADED:
@@ -174,11 +176,22 @@ def keyed_compiled(
             shutil.copyfile(lib, copy)
             copy.chmod(0o700)
             os.replace(copy, alias)  # atomic, as in _library
-        if not explicit:
-            _compile_later(_source(fns, tag, False, jacobians), alias_of(BACKGROUND_FLAGS))
+    best = alias_of(levels[0])
+    if flags != levels[0] and not _building(best):  # the optimized level, for later
+        fns = fns if fns is not None else build()
+        _compile_later(_source(fns, tag, False, jacobians), best)
     loaded = [ca.external(n, str(alias)) for n in names]
     _LOADED[str(alias)] = loaded
     return loaded
+
+
+def _building(alias: Path) -> bool:
+    """A background build of alias is under way (its marker is fresh)."""
+    marker = alias.with_suffix(".building")
+    try:
+        return time.time() - marker.stat().st_mtime < BACKGROUND_STALE
+    except OSError:
+        return False
 
 
 def _compile_later(source: bytes, alias: Path) -> None:
@@ -187,7 +200,7 @@ def _compile_later(source: bytes, alias: Path) -> None:
     cc = _compiler()
     marker = alias.with_suffix(".building")
     try:
-        if marker.exists() and time.time() - marker.stat().st_mtime < BACKGROUND_STALE:
+        if _building(alias):
             return
         work = Path(tempfile.mkdtemp(dir=alias.parent))
         marker.write_text(str(os.getpid()))

@@ -83,7 +83,8 @@ class Replanner:
     def _solver(self, warm: bool) -> ca.Function:
         """The IPOPT instance (cold or warm-start options), created on first use."""
         if warm not in self._solvers:
-            opts = ipopt_options(self.nlp.ipopt_options, self.nlp.derivatives, False, warm)
+            opts = ipopt_options(self.nlp.ipopt_options, self.nlp.derivatives, False, warm,
+                                 free_duration=not self._fixed)  # fmt: skip
             self._solvers[warm] = ipopt_solver(self.nlp.nlp, opts)
         return self._solvers[warm]
 

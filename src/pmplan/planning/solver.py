@@ -46,23 +46,27 @@ class RawSolution:
 
 
 def ipopt_options(
-    user: dict[str, Any], derivatives: dict[str, ca.Function], verbose: bool, warm: bool
+    user: dict[str, Any],
+    derivatives: dict[str, ca.Function],
+    verbose: bool,
+    warm: bool,
+    free_duration: bool = False,
 ) -> dict[str, Any]:
     """nlpsol's options: pmplan's IPOPT defaults and the user's
     (``solver_options.effective_ipopt_options``: the one place of the defaults), the
     warm-start settings when warm (start from given multipliers too, unless the user set
-    them), then the derivatives."""
+    them), then the derivatives. Warm with a fixed duration: the monotone barrier from
+    mu = 1e-7 (the active set barely moves: 3 re-plan iterations, against 4 adaptive; a
+    pose change of paper_min_peak_force 5 against 16); with a free one the adaptive
+    barrier from 1e-6 (a min-time optimum's switching structure moves with the pose:
+    the monotone barrier from 1e-7 took 213 iterations against 84)."""
     opts: dict[str, Any] = {"print_time": False, "calc_lam_p": False}
-    warm_opts = (
-        dict(
-            warm_start_init_point="yes",
-            warm_start_bound_push=1e-9,
-            warm_start_mult_bound_push=1e-9,
-            mu_init=1e-6,
-        )  # fmt: skip
-        if warm
-        else {}
-    )
+    warm_opts: dict[str, Any] = {}
+    if warm:
+        warm_opts = dict(warm_start_init_point="yes", warm_start_bound_push=1e-9,
+                         warm_start_mult_bound_push=1e-9, mu_init=1e-6)  # fmt: skip
+        if not free_duration:
+            warm_opts.update(mu_strategy="monotone", mu_init=1e-7)
     base = effective_ipopt_options({**warm_opts, **user}, verbose)
     opts.update({f"ipopt.{k}": v for k, v in base.items()})
     opts.update(derivatives)

@@ -133,7 +133,8 @@ class CollocationNLP:
             out = run_fatrop(self.nlp, order, self.ipopt_options, verbose, bounds, start,
                              lam_x0, lam_g0)  # fmt: skip
         else:
-            opts = ipopt_options(self.ipopt_options, self.derivatives, verbose, warm)
+            opts = ipopt_options(self.ipopt_options, self.derivatives, verbose, warm,
+                                 self.problem.horizon.free)  # fmt: skip
             if progress is not None:
                 opts.update(iteration_callback_options(progress, self.nlp, self.lbx, self.ubx,
                                                        self.lbg, self.ubg))  # fmt: skip

@@ -194,9 +194,11 @@ class Robot:
             det_Jq=float(det.ravel()[0]),
         )
 
-    def _eval(self, fn: ca.Function, arrays: list[ArrayLike], names: list[str]) -> np.ndarray:
+    def _eval(
+        self, fn: ca.Function, arrays: list[ArrayLike], names: list[str], check: bool = True
+    ) -> np.ndarray:
         """fn at the states ``arrays`` ((3,) or (n, 3) each, broadcast), after checking the
-        poses arrays[0]: (3,) for one state, else (n, 3)."""
+        poses arrays[0] (unless check is False): (3,) for one state, else (n, 3)."""
         pts = []
         single = True
         for a, n in zip(arrays, names, strict=True):
@@ -205,26 +207,32 @@ class Robot:
             single = single and s
         n = max(p_.shape[0] for p_ in pts)
         pts = [np.broadcast_to(p_, (n, 3)) for p_ in pts]
-        self.check_poses(pts[0])
+        if check:
+            self.check_poses(pts[0])
         out = np.asarray(fn(*[p_.T for p_ in pts])).reshape(3, n).T
         return out[0] if single else out
 
-    def actuation_forces(self, eta: ArrayLike, eta_d: ArrayLike, eta_dd: ArrayLike) -> np.ndarray:
+    def actuation_forces(
+        self, eta: ArrayLike, eta_d: ArrayLike, eta_dd: ArrayLike, check: bool = True
+    ) -> np.ndarray:
         """Actuator forces f [N], (3,) or (n, 3), by the NOC closed form.
 
-        eta [m, rad, rad], eta_d [m/s, rad/s], eta_dd [m/s^2, rad/s^2]: (3,) or (n, 3).
+        eta [m, rad, rad], eta_d [m/s, rad/s], eta_dd [m/s^2, rad/s^2]: (3,) or (n, 3);
+        check: raise PoseError for a bad pose first (False: the caller has checked).
         """
         return self._eval(
-            self.fn.inverse_dynamics, [eta, eta_d, eta_dd], ["eta", "eta_d", "eta_dd"]
+            self.fn.inverse_dynamics, [eta, eta_d, eta_dd], ["eta", "eta_d", "eta_dd"], check
         )
 
     def forward_dynamics(self, eta: ArrayLike, eta_d: ArrayLike, f: ArrayLike) -> np.ndarray:
         """eta_dd [m/s^2, rad/s^2] under actuator forces f [N]; (3,) or (n, 3)."""
         return self._eval(self.fn.forward_dynamics, [eta, eta_d, f], ["eta", "eta_d", "f"])
 
-    def actuator_velocities(self, eta: ArrayLike, eta_d: ArrayLike) -> np.ndarray:
-        """q_d = J_q eta_d [m/s]; (3,) or (n, 3)."""
-        return self._eval(self._qd_fn, [eta, eta_d], ["eta", "eta_d"])
+    def actuator_velocities(
+        self, eta: ArrayLike, eta_d: ArrayLike, check: bool = True
+    ) -> np.ndarray:
+        """q_d = J_q eta_d [m/s]; (3,) or (n, 3); check: as ``actuation_forces``."""
+        return self._eval(self._qd_fn, [eta, eta_d], ["eta", "eta_d"], check)
 
     @cached_property
     def _qd_fn(self) -> ca.Function:

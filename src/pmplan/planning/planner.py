@@ -198,17 +198,18 @@ def verify(
     t, eta, eta_d, eta_dd, f_nlp = dense_samples(nlp, raw, problem.verify.refine)
     violations: dict[str, float] = {}
     try:
-        f = robot.actuation_forces(eta, eta_d, eta_dd)
+        robot.check_poses(eta)  # once: the evaluations below skip it
     except PoseError as exc:
         traj = Trajectory(t, eta, eta_d, eta_dd)
         ver = Verification(np.inf, f"reachability: {exc}", np.inf, np.inf, np.inf, False)
         return traj, ver
+    f = robot.actuation_forces(eta, eta_d, eta_dd, check=False)
     ik = robot.fn.ik(eta.T)
     q = np.asarray(ik[0]).T
     P = np.asarray(ik[1]).T
     margin = np.asarray(ik[4]).T
     det_n = np.asarray(ik[5]).ravel() / robot.params.geometry.l3**2
-    q_d = robot.actuator_velocities(eta, eta_d)
+    q_d = robot.actuator_velocities(eta, eta_d, check=False)
 
     def viol(name: str, excess: np.ndarray, scale: np.ndarray | float) -> None:
         violations[name] = float(max(0.0, np.max(excess / scale)))

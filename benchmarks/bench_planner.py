@@ -6,7 +6,9 @@ are printed beside wall times: on a shared machine the wall time includes waitin
 "solver ms/it" is the solver's own time per iteration: the wall time of the solve minus
 the wall time of the function evaluations (CasADi's t_wall_nlp_* statistics), over the
 iterations (wall, not CPU: OpenBLAS threads spinning inside MUMPS double the CPU time
-without shortening anything); "eval ms/it" the evaluations.
+without shortening anything); "linalg ms/it" the part of it in IPOPT's primal-dual
+system solves (its PDSystemSolverTotal timing statistic: MUMPS's factorizations and
+back-solves); "eval ms/it" the evaluations.
 
     .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
         [--before /path/to/old/src] [--only NAME ...]
@@ -31,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -53,13 +56,14 @@ warnings.simplefilter("ignore")
 import numpy as np
 import pmplan
 
-def load(name, n, ipopt=None):
+def load(name, n, ipopt=None, timing=False):
     p = pmplan.load_problem(ROOT + "/problems/" + name + ".toml")
     tr = dataclasses.replace(p.transcription, intervals=n)
     if hasattr(tr, "continuation"):
         tr = dataclasses.replace(tr, continuation=())
-    if ipopt:
-        tr = dataclasses.replace(tr, ipopt={**tr.ipopt, **ipopt})
+    # IPOPT's own timing statistics (parsed by the parent: its linear algebra)
+    stats = {"print_timing_statistics": "yes", "print_level": 3} if timing else {}
+    tr = dataclasses.replace(tr, ipopt={**tr.ipopt, **stats, **(ipopt or {})})
     return dataclasses.replace(p, transcription=tr)
 
 def run(problem, **kw):
@@ -83,7 +87,7 @@ SOLVE = (
     + r"""
 name, n = sys.argv[1], int(sys.argv[2])
 ipopt = json.loads(sys.argv[3]) if len(sys.argv) > 3 else None
-p = load(name, n, ipopt)
+p = load(name, n, ipopt, timing=len(sys.argv) <= 4 or sys.argv[4] == "ipopt")
 if len(sys.argv) > 4:  # the solver
     tr = dataclasses.replace(p.transcription, solver=sys.argv[4])
     p = dataclasses.replace(p, transcription=tr)
@@ -165,7 +169,13 @@ def _child(code: str, args: list[str], env: dict[str, str] | None = None, src: s
     pre = f"ROOT = {str(ROOT)!r}\n"
     out = subprocess.run([sys.executable, "-c", pre + code, *args], capture_output=True,
                          text=True, env=e, check=True)  # fmt: skip
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    # IPOPT's primal-dual system solves (factorizations and back-solves: its linear
+    # algebra), wall time, summed over the solves the child printed
+    la = [float(v) for v in re.findall(r"PDSystemSolverTotal\.*:.*wall:\s*([0-9.]+)", out.stdout)]
+    if isinstance(res, dict) and "iterations" in res:
+        res["linalg_ms_it"] = 1e3 * sum(la[-1:]) / max(res["iterations"], 1) if la else float("nan")
+    return res
 
 
 def _med(runs: list[dict], key: str) -> float:
@@ -176,14 +186,15 @@ def _row(label: str, runs: list[dict]) -> str:
     return (
         f"{label:30s} {_med(runs, 'build'):7.2f} {_med(runs, 'solve'):7.2f} "
         f"{_med(runs, 'cpu'):7.2f} {_med(runs, 'iterations'):5.0f} "
-        f"{_med(runs, 'solver_ms_it'):9.1f} {_med(runs, 'eval_ms_it'):8.1f} "
+        f"{_med(runs, 'solver_ms_it'):9.1f} {_med(runs, 'linalg_ms_it'):9.1f} "
+        f"{_med(runs, 'eval_ms_it'):8.1f} "
         f"{_med(runs, 'maxrss_MB'):7.0f} {'ok' if all(r['ok'] for r in runs) else 'FAIL':>5s}"
     )
 
 
 HEADER = (
     f"{'':30s} {'build s':>7s} {'solve s':>7s} {'cpu s':>7s} {'iter':>5s} "
-    f"{'solver ms/it':>9s} {'eval ms/it':>8s} {'peak MB':>7s} {'':>5s}"
+    f"{'solver ms/it':>9s} {'linalg ms/it':>9s} {'eval ms/it':>8s} {'peak MB':>7s} {'':>5s}"
 )
 
 

@@ -23,14 +23,28 @@ RTOL = 1e-9
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
 
-@pytest.mark.parametrize("name", ["paper_min_force", "paper_min_time", "paper_path_time_optimal"])
-def test_jac_g_and_hess_lag_equal_casadis_derivatives(monkeypatch, name):
-    # Without compiling, the lifted model is an SX Function CasADi can differentiate twice.
+#: objective variants: the energy couples f and q_d at each point (d2L/dY2 within a
+#: point, off its diagonal); force_l2 with a free duration couples the interval
+#: lengths with the forces (d2L/dw dY)
+VARIANTS = {"energy": ("paper_min_force", {"energy": 1.0}),
+            "free_force_l2": ("paper_min_time", {"time": 1.0, "force_l2": 1e-3})}  # fmt: skip
+
+
+@pytest.mark.parametrize("lifted", [False, True], ids=["inline", "lifted"])
+@pytest.mark.parametrize(
+    "name",
+    ["paper_min_force", "paper_min_time", "paper_path_time_optimal", "paper_min_peak_force",
+     "energy", "free_force_l2"],
+)  # fmt: skip
+def test_jac_g_and_hess_lag_equal_casadis_derivatives(monkeypatch, name, lifted):
+    # Without compiling, the model is an SX Function CasADi can differentiate twice.
     monkeypatch.setenv("PMPLAN_NO_COMPILE", "1")
-    problem = load_problem(PROBLEMS / f"{name}.toml")
-    problem = dataclasses.replace(
-        problem, transcription=dataclasses.replace(problem.transcription, intervals=4)
-    )
+    file, objective = VARIANTS.get(name, (name, None))
+    problem = load_problem(PROBLEMS / f"{file}.toml")
+    tr = dataclasses.replace(problem.transcription, intervals=4, lifted=lifted)
+    problem = dataclasses.replace(problem, transcription=tr)
+    if objective is not None:
+        problem = dataclasses.replace(problem, objective=objective)
     nlp = build(problem)
     w, f, g = nlp.nlp["x"], nlp.nlp["f"], nlp.nlp["g"]
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
@@ -51,6 +65,12 @@ def test_jac_g_and_hess_lag_equal_casadis_derivatives(monkeypatch, name):
     np.testing.assert_allclose(
         J, J_ref, atol=RTOL * np.max(np.abs(J_ref)), err_msg=f"{name}: jac_g"
     )
+    if "grad_f" in nlp.derivatives:  # inline: the gradient by the model's reverse sweep
+        G = ca.DM(nlp.derivatives["grad_f"](x, p)[1]).full().ravel()
+        G_ref = ca.DM(ca.Function("refg", [w], [ca.gradient(f, w)])(x)).full().ravel()
+        np.testing.assert_allclose(
+            G, G_ref, atol=RTOL * np.max(np.abs(G_ref)), err_msg=f"{name}: grad_f"
+        )
 
 
 def test_compiled_functions_equal_the_originals(tmp_path, monkeypatch):
@@ -68,3 +88,22 @@ def test_compiled_functions_equal_the_originals(tmp_path, monkeypatch):
     Jo = ca.Function("Jo", [x], [ca.jacobian(fn(x), x)])
     np.testing.assert_allclose(np.asarray(Jc(pts[:, 0])), np.asarray(Jo(pts[:, 0])), rtol=1e-12)
     assert list(tmp_path.glob("pm_test_*.so")), "no library in the cache directory"
+
+
+#: inline and lifted outputs: the same NLP solved two ways (objective terms, relative)
+SAME_OPTIMUM = 1e-3
+
+
+@pytest.mark.parametrize("name", ["paper_min_force_jerk_limited", "paper_min_peak_force"])
+def test_inline_and_lifted_outputs_give_the_same_verified_optimum(name):
+    import pmplan
+
+    results = []
+    for lifted in (False, True):
+        problem = load_problem(PROBLEMS / f"{name}.toml")
+        tr = dataclasses.replace(problem.transcription, intervals=10, lifted=lifted)
+        results.append(pmplan.solve(dataclasses.replace(problem, transcription=tr)))
+    inline, lifted_ = results
+    assert inline.n_variables < lifted_.n_variables / 2, "inline NLP is not the smaller one"
+    for k, v in lifted_.terms.items():
+        assert abs(inline.terms[k] - v) <= SAME_OPTIMUM * abs(v), f"{k}: {inline.terms[k]} vs {v}"

@@ -12,6 +12,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from pmplan.planning.solver_options import FATROP_DEFAULTS as FATROP_DEFAULTS
 from pmplan.planning.solver_options import FATROP_SHARED as FATROP_SHARED
 from pmplan.planning.solver_options import IPOPT_DEFAULTS as IPOPT_DEFAULTS
 from pmplan.planning.solver_options import effective_ipopt_options
@@ -97,11 +98,13 @@ def run_fatrop(
     lam_g0: np.ndarray | None = None,
 ) -> SolverOutput:
     """Solve ``nlp`` with fatrop in the stage order ``order`` (pmplan.planning.stages),
-    pmplan's IPOPT defaults where fatrop has the option, then the user's options (fatrop's
-    own, checked at load); results in the original order."""
+    pmplan's IPOPT defaults where fatrop has the option and its fatrop defaults
+    (FATROP_DEFAULTS), then the user's options (fatrop's own, checked at load); results
+    in the original order."""
     from pmplan.planning.stages import staged_nlp
 
     fopts: dict[str, Any] = {k: v for k, v in IPOPT_DEFAULTS.items() if k in FATROP_SHARED}
+    fopts.update(FATROP_DEFAULTS)
     fopts.update(user)  # fatrop's own options, checked at load (solver_options)
     fopts["print_level"] = 5 if verbose else 0
     warm = lam_x0 is not None and lam_g0 is not None

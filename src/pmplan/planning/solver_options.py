@@ -27,6 +27,7 @@ from typing import Any
 import casadi as ca
 
 __all__ = [
+    "FATROP_DEFAULTS",
     "FATROP_SHARED",
     "IPOPT_DEFAULTS",
     "SolverOptionError",
@@ -56,6 +57,16 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 #: IPOPT's ranges too); pmplan's IPOPT_DEFAULTS among them apply to fatrop.
 FATROP_SHARED = ("tol", "max_iter", "mu_init", "bound_push", "bound_frac",
                  "acceptable_tol", "warm_start_init_point")  # fmt: skip
+
+
+#: pmplan's own fatrop options (after the shared IPOPT defaults; the user's [ipopt] table
+#: overrides them). fatrop eliminates each stage's equalities (here the collocation
+#: equalities and the fixed boundary states) by an LU factorization whose pivots below
+#: linsol_lu_fact_tol (fatrop's default 1e-5) count as zero: with it, every step at 50
+#: intervals was regularized by ~1e2 and no shipped problem converged in 1,000
+#: iterations; at 1e-9 every one converges in 20-80 (1e-7 and 1e-12 alike;
+#: benchmarks/bench_fatrop.py).
+FATROP_DEFAULTS: dict[str, Any] = {"linsol_lu_fact_tol": 1e-9}
 
 
 class SolverOptionError(ValueError):

@@ -113,12 +113,40 @@ def stage_order(nlp: CollocationNLP) -> StageOrder:
     return StageOrder(np.array(perm), np.array(gperm), nx, nu, ng)
 
 
+def hessian_couplings(nlp: CollocationNLP, order: StageOrder) -> list[tuple[int, int]]:
+    """The entries (i, j) (stage-ordered indices, i < j) of the objective's Hessian outside
+    the diagonal blocks (nx_k + nu_k) of the stages: CasADi's fatrop interface keeps only
+    those blocks and drops the rest without a word. The constraints cannot couple: a
+    path row that depends on another stage, or a dynamics row not linear in x_k+1 with
+    the identity, is refused by the interface itself. E.g. a free duration with an
+    integral objective under Radau: h_k (stage k) weights the last point of interval k,
+    stage k+1's state."""
+    w = nlp.nlp["x"]
+    sp = ca.jacobian_sparsity(ca.gradient(nlp.nlp["f"], w), w)
+    rows, cols = sp.get_triplet()
+    inv = np.empty(order.perm.size, dtype=int)
+    inv[order.perm] = np.arange(order.perm.size)
+    sizes = np.asarray(order.nx) + np.asarray(order.nu)
+    stage = np.repeat(np.arange(sizes.size), sizes)
+    i, j = inv[np.asarray(rows, dtype=int)], inv[np.asarray(cols, dtype=int)]
+    off = (stage[i] != stage[j]) & (i < j)
+    return sorted({(int(a), int(b)) for a, b in zip(i[off], j[off], strict=True)})
+
+
 def check_stages(nlp: CollocationNLP) -> None:
-    """ConfigError naming the problem file if fatrop cannot take ``nlp``."""
+    """ConfigError naming the problem file if fatrop cannot take ``nlp`` (a block that
+    couples stages, or an objective whose Hessian does: ``hessian_couplings``)."""
     from pmplan.errors import ConfigError
 
     try:
-        stage_order(nlp)
+        order = stage_order(nlp)
+        coupled = hessian_couplings(nlp, order)
+        if coupled:
+            raise StageStructureError(
+                f"fatrop: the objective couples stage variables (e.g. {coupled[0]} in stage "
+                "order, of a free duration with an integral objective), which fatrop's "
+                "stage-wise Hessian would drop"
+            )
     except StageStructureError as exc:
         raise ConfigError(nlp.problem.source, "transcription.solver", "fatrop", str(exc)) from None
 
@@ -132,3 +160,37 @@ def staged_nlp(nlp: dict[str, ca.MX], order: StageOrder) -> dict[str, ca.MX]:
     v = ca.MX.sym("v", n_w)
     f, g = ca.Function("fg", [w], [nlp["f"], nlp["g"]])(v[list(inv)])
     return {"x": v, "f": f, "g": g[list(order.gperm)]}
+
+
+def staged_derivatives(
+    derivatives: dict[str, ca.Function], order: StageOrder
+) -> dict[str, ca.Function]:
+    """nlpsol's grad_f, jac_g and hess_lag (``pmplan.planning.derivatives``: compiled per
+    point) in the stage order, for fatrop: its hess_lag returns the Lagrangian's gradient
+    and the full symmetric Hessian (fatrop's interface takes both; the given one is the
+    upper triangle)."""
+    perm, gperm = list(order.perm), list(order.gperm)
+    n_w, n_g = len(perm), len(gperm)
+    inv, ginv = np.empty(n_w, dtype=int), np.empty(n_g, dtype=int)
+    inv[order.perm], ginv[order.gperm] = np.arange(n_w), np.arange(n_g)
+    v, p = ca.MX.sym("x", n_w), ca.MX.sym("p", 0)
+    lam_f, lam_v = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+    w, lam_g = v[list(inv)], lam_v[list(ginv)]
+    f, gf = derivatives["grad_f"](w, p)
+    g, J = derivatives["jac_g"](w, p)
+    Ht = derivatives["hess_lag"](w, p, lam_f, lam_g)
+    H = Ht + Ht.T - ca.diag(ca.diag(Ht))
+    grad_l = lam_f * gf + ca.mtimes(J.T, lam_g)
+    return {
+        "grad_f": ca.Function("nlp_grad_f", [v, p], [f, gf[perm]], ["x", "p"], ["f", "grad_f_x"]),
+        "jac_g": ca.Function(
+            "nlp_jac_g", [v, p], [g[gperm], J[gperm, perm]], ["x", "p"], ["g", "jac_g_x"]
+        ),  # fmt: skip
+        "hess_lag": ca.Function(
+            "nlp_hess_l",
+            [v, p, lam_f, lam_v],
+            [grad_l[perm], H[perm, perm]],
+            ["x", "p", "lam_f", "lam_g"],
+            ["grad_gamma_x", "hess_gamma_x_x"],
+        ),  # fmt: skip
+    }

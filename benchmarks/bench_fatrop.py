@@ -4,11 +4,13 @@ For every problem and interval count, three solves, each in a fresh interpreter 
 compiled-code cache on disk shared): IPOPT as shipped, IPOPT with tol = 1e-9 (a tighter
 reference optimum: where IPOPT's tol = 1e-6 stops early in a flat valley, the two
 solvers' objectives differ by more than their distance to this one), and fatrop.
-Printed: iterations, solve time (wall, s), fatrop's own search-direction time per
-iteration ("sd ms/it": stats t_proc_fatrop_linear_algebra, CasADi's compute_sd_time),
-IPOPT's own time per iteration ("solver ms/it": CPU time of the solve minus the function
-evaluations), whether the solve succeeded and passed the dense verification, and the
-relative difference of the (normalized) objective to IPOPT's and to the tight reference.
+Printed: iterations, solve time (wall, s), "ms/it": for fatrop its own search-direction
+time per iteration (stats t_proc_fatrop_linear_algebra, CasADi's compute_sd_time), for
+IPOPT its own time per iteration (CPU time of the solve minus the function
+evaluations), "hess ms/it": the Lagrangian Hessian's evaluations per iteration (wall),
+whether the solve succeeded ("ok") and passed the dense verification ("ver"), and the
+relative difference of the (normalized) objective to IPOPT's and to the tight reference
+(same optimum: within 0.1 % of either, succeeded and verified).
 
     .venv/bin/python benchmarks/bench_fatrop.py [--intervals 20 50] [--only NAME ...]
         [--fatrop-options '{"linsol_lu_fact_tol": 1e-5}']
@@ -57,7 +59,8 @@ print(json.dumps({"it": r.iterations, "solve": r.solve_time, "build": r.build_ti
                   "ok": bool(r.raw is not None and r.raw.success), "status": r.status,
                   "verified": bool(r.verification.passed), "objective": r.objective,
                   "sd_ms_it": 1e3 * st.get("t_proc_fatrop_linear_algebra", float("nan")) / it,
-                  "solver_ms_it": 1e3 * (st.get("t_proc_solve", float("nan")) - ev) / it}))
+                  "solver_ms_it": 1e3 * (st.get("t_proc_solve", float("nan")) - ev) / it,
+                  "hess_ms_it": 1e3 * st.get("t_wall_nlp_hess_l", float("nan")) / it}))
 """
 
 
@@ -83,8 +86,11 @@ def main() -> None:
     fopts = json.loads(args.fatrop_options)
     head = (f"{'problem':30s} {'N':>3s} {'solver':12s} {'iter':>5s} {'solve s':>8s} "
             f"{'ms/it':>7s} {'ok':>3s} {'ver':>4s} {'obj':>12s} {'vs ipopt':>9s} "
-            f"{'vs tight':>9s}")  # fmt: skip
-    print(head + "\n(ms/it: IPOPT's own time per iteration; for fatrop its search direction)")
+            f"{'vs tight':>9s} {'hess ms/it':>10s}")  # fmt: skip
+    print(
+        head + "\n(ms/it: IPOPT's own time per iteration, for fatrop its search direction; "
+        "hess ms/it: the Lagrangian's Hessian evaluations per iteration, wall)"
+    )
     for n in args.intervals:
         for name in args.only or PROBLEMS:
             ip = _child(name, n, "ipopt", {})
@@ -99,16 +105,17 @@ def main() -> None:
 def _line(name: str, n: int, label: str, r: dict, ms: str, ip: dict, tight: dict) -> str:
     """One printed row; beside the IPOPT row, the objective's distance to IPOPT's and to
     the tight reference, and for fatrop whether it is the same verified optimum."""
-    same = ""
+    same, verdict = " " * 20, ""
     if label != "ipopt":
         d_ip, d_t = _rel(r["objective"], ip["objective"]), _rel(r["objective"], tight["objective"])
         same = f" {100 * d_ip:8.3f}% {100 * d_t:8.3f}%"
-        if label == "fatrop":
-            agree = r["ok"] and r["verified"] and min(d_ip, d_t) < SAME
-            same += "  same optimum" if agree else "  NOT the same verified optimum"
+    if label == "fatrop":
+        agree = r["ok"] and r["verified"] and min(d_ip, d_t) < SAME
+        verdict = "same optimum" if agree else "NOT the same verified optimum"
     ok, ver = ("y" if r["ok"] else "n"), ("y" if r["verified"] else "n")
     return (f"{name:30s} {n:3d} {label:12s} {r['it']:5d} {r['solve']:8.2f} {r[ms]:7.1f} "
-            f"{ok:>3s} {ver:>4s} {r['objective']:12.6g}{same}")  # fmt: skip
+            f"{ok:>3s} {ver:>4s} {r['objective']:12.6g}{same} {r['hess_ms_it']:10.1f}  "
+            f"{verdict}")  # fmt: skip
 
 
 if __name__ == "__main__":

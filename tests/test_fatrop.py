@@ -24,14 +24,16 @@ SAME_OPTIMUM = 1e-3
 #: intervals for these comparisons (seconds per solve)
 INTERVALS = 20
 #: IPOPT's tolerance for the reference optimum. At pmplan's tol = 1e-6 IPOPT stops
-#: 0.16 % above the optimum on paper_min_force_jerk_limited (a flat valley: 0.784935
-#: against 0.783677 at 1e-9, fatrop 0.783682; benchmarks/bench_fatrop.py).
+#: 0.13 % above the optimum on paper_min_force_jerk_limited at 50 intervals (a flat
+#: valley: 0.783423 against 0.782394 at 1e-9, fatrop 0.782411; benchmarks/bench_fatrop.py).
 REFERENCE_TOL = 1e-9
 
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
 #: paper_min_time is not here (another local optimum, below); paper_min_deformation
-#: neither: its model compiled with second derivatives takes about 2 min to compile.
+#: neither: its model compiled with second derivatives takes about 2 min to compile (once,
+#: cached), fatrop's solve at 20 intervals about 9 s, and it ends in other local optima
+#: (0.13 % below IPOPT's at tol = 1e-9 at 20 intervals; benchmarks/bench_fatrop.py).
 SAME_BY_BOTH = [
     "paper_min_force",
     "paper_min_force_jerk_limited",

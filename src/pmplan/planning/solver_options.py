@@ -63,9 +63,9 @@ FATROP_SHARED = ("tol", "max_iter", "mu_init", "bound_push", "bound_frac",
 #: overrides them). fatrop eliminates each stage's equalities (here the collocation
 #: equalities and the fixed boundary states) by an LU factorization whose pivots below
 #: linsol_lu_fact_tol (fatrop's default 1e-5) count as zero: with it, every step at 50
-#: intervals was regularized by ~1e2 and no shipped problem converged in 1,000
-#: iterations; at 1e-9 every one converges in 20-80 (1e-7 and 1e-12 alike;
-#: benchmarks/bench_fatrop.py).
+#: intervals was regularized by ~1e2 and none of the shipped problems converged in 1,000
+#: iterations; at 1e-9 every one converges, in 19-108 iterations at 20 and 50 intervals
+#: (1e-7 and 1e-12 alike; benchmarks/bench_fatrop.py).
 FATROP_DEFAULTS: dict[str, Any] = {"linsol_lu_fact_tol": 1e-9}
 
 

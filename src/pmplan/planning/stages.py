@@ -160,37 +160,3 @@ def staged_nlp(nlp: dict[str, ca.MX], order: StageOrder) -> dict[str, ca.MX]:
     v = ca.MX.sym("v", n_w)
     f, g = ca.Function("fg", [w], [nlp["f"], nlp["g"]])(v[list(inv)])
     return {"x": v, "f": f, "g": g[list(order.gperm)]}
-
-
-def staged_derivatives(
-    derivatives: dict[str, ca.Function], order: StageOrder
-) -> dict[str, ca.Function]:
-    """nlpsol's grad_f, jac_g and hess_lag (``pmplan.planning.derivatives``: compiled per
-    point) in the stage order, for fatrop: its hess_lag returns the Lagrangian's gradient
-    and the full symmetric Hessian (fatrop's interface takes both; the given one is the
-    upper triangle)."""
-    perm, gperm = list(order.perm), list(order.gperm)
-    n_w, n_g = len(perm), len(gperm)
-    inv, ginv = np.empty(n_w, dtype=int), np.empty(n_g, dtype=int)
-    inv[order.perm], ginv[order.gperm] = np.arange(n_w), np.arange(n_g)
-    v, p = ca.MX.sym("x", n_w), ca.MX.sym("p", 0)
-    lam_f, lam_v = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
-    w, lam_g = v[list(inv)], lam_v[list(ginv)]
-    f, gf = derivatives["grad_f"](w, p)
-    g, J = derivatives["jac_g"](w, p)
-    Ht = derivatives["hess_lag"](w, p, lam_f, lam_g)
-    H = Ht + Ht.T - ca.diag(ca.diag(Ht))
-    grad_l = lam_f * gf + ca.mtimes(J.T, lam_g)
-    return {
-        "grad_f": ca.Function("nlp_grad_f", [v, p], [f, gf[perm]], ["x", "p"], ["f", "grad_f_x"]),
-        "jac_g": ca.Function(
-            "nlp_jac_g", [v, p], [g[gperm], J[gperm, perm]], ["x", "p"], ["g", "jac_g_x"]
-        ),  # fmt: skip
-        "hess_lag": ca.Function(
-            "nlp_hess_l",
-            [v, p, lam_f, lam_v],
-            [grad_l[perm], H[perm, perm]],
-            ["x", "p", "lam_f", "lam_g"],
-            ["grad_gamma_x", "hess_gamma_x_x"],
-        ),  # fmt: skip
-    }

@@ -112,6 +112,7 @@ def _line(name: str, n: int, label: str, r: dict, ms: str, ip: dict, tight: dict
     if label == "fatrop":
         agree = r["ok"] and r["verified"] and min(d_ip, d_t) < SAME
         verdict = "same optimum" if agree else "NOT the same verified optimum"
+        verdict += "" if r["ok"] else f" ({r['status']})"
     ok, ver = ("y" if r["ok"] else "n"), ("y" if r["verified"] else "n")
     return (f"{name:30s} {n:3d} {label:12s} {r['it']:5d} {r['solve']:8.2f} {r[ms]:7.1f} "
             f"{ok:>3s} {ver:>4s} {r['objective']:12.6g}{same} {r['hess_ms_it']:10.1f}  "

@@ -157,7 +157,7 @@ def keyed_compiled(
         full = digest(key, " ".join(flags), ca.CasadiMeta.version())[:20]
         return directory / f"{tag}_k{full}.so"
 
-    fns: list[ca.Function] | None = None
+    source: bytes | None = None
     for flags in levels:
         alias = alias_of(flags)
         if str(alias) in _LOADED:
@@ -168,7 +168,8 @@ def keyed_compiled(
         flags = levels[-1]
         alias = alias_of(flags)
         fns = build()
-        lib = _library(fns, tag, False, jacobians, flags)
+        source = _source(fns, tag, False, jacobians)
+        lib = _library(fns, tag, False, jacobians, flags, source)
         if lib is None:
             return None
         with tempfile.TemporaryDirectory(dir=directory) as tmp:
@@ -178,8 +179,9 @@ def keyed_compiled(
             os.replace(copy, alias)  # atomic, as in _library
     best = alias_of(levels[0])
     if flags != levels[0] and not _building(best):  # the optimized level, for later
-        fns = fns if fns is not None else build()
-        _compile_later(_source(fns, tag, False, jacobians), best)
+        if source is None:
+            source = _source(build(), tag, False, jacobians)
+        _compile_later(source, best)
     loaded = [ca.external(n, str(alias)) for n in names]
     _LOADED[str(alias)] = loaded
     return loaded
@@ -246,9 +248,11 @@ def _library(
     second_order: bool,
     jacobians: tuple[str, ...] | None,
     flags: list[str] | None = None,
+    source: bytes | None = None,
 ) -> Path | None:
-    """The cached library of fns (compiled on a miss), keyed by its C source and the
-    flags (default: PMPLAN_CFLAGS or -O0); None (with a warning) when it cannot be had."""
+    """The cached library of fns (compiled on a miss), keyed by its C source (``_source``,
+    unless given) and the flags (default: PMPLAN_CFLAGS or -O0); None (with a warning)
+    when it cannot be had."""
     if os.environ.get("PMPLAN_NO_COMPILE"):
         return None
     cc = _compiler()
@@ -256,7 +260,7 @@ def _library(
         warnings.warn("no C compiler found: using CasADi's virtual machine (slower)", stacklevel=3)
         return None
     flags = flags if flags is not None else _flags()
-    source = _source(fns, tag, second_order, jacobians)
+    source = source if source is not None else _source(fns, tag, second_order, jacobians)
     key = hashlib.sha256(source + " ".join(flags).encode()).hexdigest()[:16]
     directory = private_cache_dir()
     if directory is None:

@@ -30,13 +30,14 @@ from pmplan.planning.points import ChainPointFunctions
 __all__ = ["inline_derivatives", "lifted_derivatives", "point_inputs"]
 
 
-def point_inputs(w: ca.MX, Zp: ca.MX) -> tuple[ca.DM, ca.MX]:
-    """(A, Zw): the constant sparse A = d vec(Zp) / dw (Zp is linear in w) and
-    Zp rebuilt as reshape(A w) (nz, n_pts), so that P's inputs are one product."""
+def point_inputs(w: Any, Zp: Any, w_mx: ca.MX | None = None) -> tuple[ca.DM, ca.MX]:
+    """(A, Zw): the constant sparse A = d vec(Zp) / dw (Zp is linear in w; SX or MX) and
+    Zp rebuilt as reshape(A w_mx) (nz, n_pts) in the MX vector w_mx (default: w), so
+    that P's inputs are one product."""
     nz, n_pts = Zp.shape
     A = ca.Function("A", [w], [ca.jacobian(ca.vec(Zp), w)])(ca.DM.zeros(w.shape))
     A = ca.sparsify(ca.DM(A))
-    return A, ca.reshape(ca.mtimes(A, w), nz, n_pts)
+    return A, ca.reshape(ca.mtimes(A, w if w_mx is None else w_mx), nz, n_pts)
 
 
 def _block_diagonal(Fm: ca.MX, nz: int) -> ca.MX:
@@ -104,8 +105,7 @@ def inline_derivatives(
     nz, n_pts = Zp.shape
     m = chain.m
     p = ca.MX.sym("p", 0)
-    A = ca.sparsify(ca.DM(ca.Function("A", [w], [ca.jacobian(ca.vec(Zp), w)])(0)))
-    Zw = ca.reshape(ca.mtimes(A, w_mx), nz, n_pts)
+    A, Zw = point_inputs(w, Zp, w_mx)
     inv_ys = ca.repmat(ca.DM(1.0 / y_scale), 1, n_pts)
     Yw = chain.P.map(n_pts)(Zw) * inv_ys  # Y(w) (m, n_pts), MX
     y = ca.vec(Ys)

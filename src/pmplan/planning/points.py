@@ -117,21 +117,32 @@ def _build_chain(pf: ca.Function, to_eta: ca.Function, nx: int) -> ChainPointFun
     if fns is None:
         fns = _chain_sx(pf, to_eta, nx, n_p, k)
     P, JP, HP, VJP = fns
-    return ChainPointFunctions(
-        P, JP, HP, VJP, k, slices, lambda: _chain_sx(pf, to_eta, nx, n_p, k)[0]
-    )
+    return ChainPointFunctions(P, JP, HP, VJP, k, slices, lambda: _point_sx(pf, to_eta, nx, n_p))
 
 
 #: What the compiled point functions depend on besides the model: this module's code.
 _CODE_FINGERPRINT = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
 
 
-def _chain_sx(pf: ca.Function, to_eta: ca.Function, nx: int, n_p: int, k: int) -> list[ca.Function]:
-    """P, JP, HP, VJP of ``ChainPointFunctions`` as SX Functions (cse'd)."""
+def _point_expression(
+    pf: ca.Function, to_eta: ca.Function, nx: int, n_p: int
+) -> tuple[ca.SX, ca.SX]:
+    """(x (nx + n_p,), y): the SX input of ``pf o to_eta`` and its outputs stacked."""
     x = ca.SX.sym("x", nx + n_p)
     res = pf(*to_eta(x[:nx]), x[nx:]) if n_p else pf(*to_eta(x))
     outs: list[Any] = list(res) if isinstance(res, list | tuple) else [res]
-    y = ca.vertcat(*outs)
+    return x, ca.vertcat(*outs)
+
+
+def _point_sx(pf: ca.Function, to_eta: ca.Function, nx: int, n_p: int) -> ca.Function:
+    """P of ``ChainPointFunctions`` as an SX Function (cse'd), without its derivatives."""
+    x, y = _point_expression(pf, to_eta, nx, n_p)
+    return ca.Function("pm_point", [x], [ca.cse(y)])
+
+
+def _chain_sx(pf: ca.Function, to_eta: ca.Function, nx: int, n_p: int, k: int) -> list[ca.Function]:
+    """P, JP, HP, VJP of ``ChainPointFunctions`` as SX Functions (cse'd)."""
+    x, y = _point_expression(pf, to_eta, nx, n_p)
     mu = ca.SX.sym("mu", k)
     Q = ca.SX.sym("Q", k, k)
     v = ca.SX.sym("v", k)

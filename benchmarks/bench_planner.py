@@ -12,13 +12,13 @@ back-solves); "eval ms/it" the evaluations.
 
     .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
         [--before /path/to/old/src] [--only NAME ...]
-        [--sections solve,options,fatrop,warm,rh,mumps,cflags]
+        [--sections solve,options,warm,rh,mumps,cflags]
 (degree 3, as shipped).
 
 Sections: solve (every shipped problem; with --before, the same with that source tree
 side by side and the ratio), options (every problem with lifted / inline outputs and
 IPOPT's old / new default options, side by side: the gain of the leaner KKT system and
-of the linear-solver and barrier options), fatrop (every problem with both solvers),
+of the linear-solver and barrier options; fatrop beside IPOPT: bench_fatrop.py),
 warm (re-solve after a 2 mm / 1 deg change of the end pose, from the previous Result:
 primal and dual; and with a Replanner: no build), rh (receding horizon, with
 pmplan.solve and with a Replanner: re-plan every 10 ms
@@ -76,7 +76,6 @@ def run(problem, **kw):
     return {"build": r.build_time, "solve": r.solve_time, "iterations": r.iterations,
             "cpu": cpu, "solver_ms_it": 1e3 * (r.solve_time - ev) / it,
             "eval_ms_it": 1e3 * ev / it,
-            "fatrop_sd_ms_it": 1e3 * st.get("t_proc_fatrop_linear_algebra", float("nan")) / it,
             "ok": bool(r.success), "status": r.status,
             "terms": r.terms,
             "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
@@ -289,23 +288,6 @@ def section_options(args) -> None:
             print(_row("  " + label, runs) + (ratio if runs is not base else ""))
 
 
-def section_fatrop(args) -> None:
-    print(f"\n== fatrop beside IPOPT ({args.intervals} intervals; fatrop's search-direction "
-          "time per iteration in the last column)\n" + HEADER)  # fmt: skip
-    for name in args.only or PROBLEMS:
-        ip = [_child(SOLVE, [name, str(args.intervals), "{}", "ipopt"]) for _ in range(args.repeat)]
-        try:
-            fa = [_child(SOLVE, [name, str(args.intervals), "{}", "fatrop"])
-                  for _ in range(args.repeat)]  # fmt: skip
-        except subprocess.CalledProcessError as exc:
-            print(f"{name:30s} fatrop: the child failed ({exc.returncode})")
-            continue
-        print(_row(f"{name} ipopt", ip))
-        ratio = _med(fa, "solve") / _med(ip, "solve")
-        print(_row("  fatrop", fa) + f" sd {_med(fa, 'fatrop_sd_ms_it'):5.1f} ms/it, "
-              f"fatrop/ipopt solve {ratio:.2f}")  # fmt: skip
-
-
 def section_mumps(args) -> None:
     name = "paper_min_peak_force"
     print(f"\n== IPOPT's linear-solver options ({name}, {args.intervals} intervals)\n{HEADER}")
@@ -335,11 +317,11 @@ def main() -> None:
     ap.add_argument("--intervals", type=int, default=50)
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--before", default=None, help="another source tree (its src/) to compare")
-    ap.add_argument("--sections", default="solve,options,fatrop,warm,rh,mumps,cflags")
+    ap.add_argument("--sections", default="solve,options,warm,rh,mumps,cflags")
     args = ap.parse_args()
     for sec in args.sections.split(","):
         {"solve": section_solve, "options": section_options, "warm": section_warm,
-         "rh": section_rh, "fatrop": section_fatrop, "mumps": section_mumps,
+         "rh": section_rh, "mumps": section_mumps,
          "cflags": section_cflags}[sec](args)  # fmt: skip
 
 

@@ -21,9 +21,10 @@ IPOPT's old / new default options, side by side: the gain of the leaner KKT syst
 of the linear-solver and barrier options; fatrop beside IPOPT: bench_fatrop.py),
 warm (re-solve after a 2 mm / 1 deg change of the end pose, from the previous Result:
 primal and dual; and with a Replanner: no build), rh (receding horizon, with
-pmplan.solve and with a Replanner: re-plan every 10 ms
+pmplan.solve and with a Replanner in each relax mode: re-plan every 10 ms
 along a solved paper_min_force_jerk_limited trajectory, 20 intervals over the remaining
-motion, start state disturbed, each warm-started from the last), mumps (IPOPT's MUMPS
+motion, start state disturbed, each warm-started from the last; failures and relaxed
+re-plans counted, each relaxation's moved start components printed), mumps (IPOPT's MUMPS
 options on paper_min_peak_force), cflags (the compiled derivatives at -O0/-O1/-O2:
 compile time with an empty cache, solve time).
 """
@@ -131,11 +132,12 @@ from pmplan.planning.problem import BoundaryState, Horizon
 from pmplan.planning.warmstart import WarmStart
 name, n, step, dist, mode = sys.argv[1], int(sys.argv[2]), 0.010, float(sys.argv[3]), sys.argv[4]
 p = load(name, n)
-rp = pmplan.Replanner(p) if mode == "replanner" else None
+relax = mode.split(":")[1] if mode.startswith("replanner:") else None
+rp = pmplan.Replanner(p, relax=relax) if relax is not None else None
 prev = rp.solve() if rp is not None else pmplan.solve(p)
 T = p.horizon.duration
 rng = np.random.default_rng(0)
-times, totals, iters, fails = [], [], [], 0
+times, totals, iters, fails, relaxed = [], [], [], 0, []
 t_now = 0.0
 while T - t_now - step > 0.1:                     # re-plan while >= 100 ms remain
     tr = prev.trajectory
@@ -156,12 +158,18 @@ while T - t_now - step > 0.1:                     # re-plan while >= 100 ms rema
         r = pmplan.solve(q, raise_on_failure=False,
                          initial_guess=WarmStart(shifted, "<previous plan>", None, prev.raw))
     totals.append(time.perf_counter() - t0)
-    if not r.success:
+    rel = r.relaxation
+    if rel is not None and rel.verified:   # a plan from the nearest feasible start
+        relaxed.append({"t": round(t_now, 3), "changes": rel.changes, "units": rel.units,
+                        "scaled_l1": rel.scaled_l1, "first": rel.first_status})
+        prev = r
+    elif not r.success:
         fails += 1
     else:
         prev = r
     times.append(r.solve_time); iters.append(r.iterations)
-print(json.dumps({"times": times, "totals": totals, "iterations": iters, "fails": fails}))
+print(json.dumps({"times": times, "totals": totals, "iterations": iters, "fails": fails,
+                  "relaxed": relaxed}))
 """
 )
 
@@ -248,18 +256,25 @@ def _p95(values: list[float]) -> float:
 def section_rh(args) -> None:
     print(
         "\n== receding horizon: re-plan every 10 ms, 20 intervals over the remaining motion"
-        " (solve: IPOPT's call; total: the whole re-plan, guess + solve + verification)"
+        " (solve: IPOPT's call; total: the whole re-plan, guess + solve + verification);"
+        " pmplan.solve never relaxes, a Replanner by its relax mode"
     )
-    for mode in ("solve", "replanner"):
+    for mode in ("solve", "replanner:never", "replanner:on_failure", "replanner:always"):
         for dist in (0.0, 0.1):
             r = _child(RH, ["paper_min_force_jerk_limited", "20", str(dist), mode])
             ts, tot = r["times"], r["totals"]
-            print(f"{mode:9s} disturbance {dist:.1f} mm / {dist:.1f} deg (1 sigma): "
+            print(f"{mode:20s} disturbance {dist:.1f} mm / {dist:.1f} deg (1 sigma): "
                   f"{len(ts)} re-plans, solve median {1e3 * statistics.median(ts):.0f} ms, "
                   f"p95 {1e3 * _p95(ts):.0f} ms; total median "
                   f"{1e3 * statistics.median(tot):.0f} ms, p95 {1e3 * _p95(tot):.0f} ms; "
                   f"median {statistics.median(r['iterations']):.0f} iterations, "
-                  f"{r['fails']} failed")  # fmt: skip
+                  f"{r['fails']} failed, {len(r['relaxed'])} relaxed")  # fmt: skip
+            for rel in r["relaxed"]:
+                moved = ", ".join(f"{k} {v:+.3g} {rel['units'][k]}"
+                                  for k, v in rel["changes"].items())  # fmt: skip
+                first = f" (first: {rel['first']})" if rel["first"] else ""
+                print(f"    relaxed at t = {rel['t']:.2f} s: {moved}; scaled L1 "
+                      f"{rel['scaled_l1']:.3g}{first}")  # fmt: skip
 
 
 MUMPS = [

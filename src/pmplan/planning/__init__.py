@@ -2,7 +2,7 @@
 transcription (the only code that touches IPOPT), solve and dense verification."""
 
 from pmplan.planning.chain import chain_to_eta
-from pmplan.planning.planner import Result, Verification, solve
+from pmplan.planning.planner import Result, StartRelaxation, Verification, solve
 from pmplan.planning.problem import (
     OBJECTIVE_TERMS,
     BoundaryState,
@@ -23,6 +23,7 @@ __all__ = [
     "Problem",
     "Replanner",
     "Result",
+    "StartRelaxation",
     "TranscriptionOptions",
     "Verification",
     "chain_to_eta",

@@ -27,7 +27,7 @@ from pmplan.planning.collocation import lagrange_matrix
 from pmplan.planning.limits import LIMITS, DenseSample
 from pmplan.planning.objective import needs_deformation
 from pmplan.planning.points import det_scale
-from pmplan.planning.problem import Problem
+from pmplan.planning.problem import BoundaryState, Problem
 from pmplan.planning.progress import ProgressCallback
 from pmplan.planning.solver import RawSolution
 from pmplan.planning.transcription import CollocationNLP, build
@@ -41,7 +41,10 @@ class Verification:
     (0 when all hold); worst_limit: which; force_difference: the largest |f_NLP - f_model|
     on the dense grid [N] (f_NLP: the NLP's force polynomial); force_difference_rel: the
     same over the peak force; boundary_error: largest deviation of the dense trajectory's
-    ends from the boundary states (scaled); violations: per-limit relative violation.
+    ends from the boundary states (scaled); violations: per-limit relative violation;
+    start_relaxation: {start component: planned - given [SI]} of a re-plan whose start
+    state was relaxed (``StartRelaxation``; then ``passed`` is False: the plan does not
+    start where it was asked to; empty otherwise).
     """
 
     max_limit_violation: float
@@ -51,6 +54,36 @@ class Verification:
     boundary_error: float
     passed: bool
     violations: dict[str, float] = field(default_factory=dict)
+    start_relaxation: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StartRelaxation:
+    """How a re-plan's start state was relaxed (``pmplan.planning.relaxation``): no plan
+    from the given start keeps the limits, so the plan starts from the nearest one that
+    does (the same pose; eta_d, eta_dd moved).
+
+    given, planned: the start state asked for (e.g. the measured one) and the one the
+    plan starts from; changes: {component ("phi_dd", ...): planned - given [SI]} of every
+    moved component; units: {component: unit} ("rad/s^2", ...); scaled_l1: the sum of
+    |changes| in the NLP's scaling (what the penalty minimized); penalty: its weight rho;
+    verified: whether the plan passed the dense verification from ``planned`` (every
+    limit, the force model, the boundary states); first_status: the solver's status of
+    the unrelaxed solve tried first ("" when the relaxed NLP was solved directly).
+    """
+
+    given: BoundaryState
+    planned: BoundaryState
+    changes: dict[str, float]
+    units: dict[str, str]
+    scaled_l1: float
+    penalty: float
+    verified: bool
+    first_status: str = ""
+
+    def describe(self) -> str:
+        """The moved components, e.g. "phi_dd +0.72 rad/s^2"."""
+        return ", ".join(f"{k} {v:+.3g} {self.units.get(k, '')}" for k, v in self.changes.items())
 
 
 @dataclass
@@ -80,6 +113,7 @@ class Result:
     robot: str = ""
     design: dict[str, float] = field(default_factory=dict)
     design_robot: Robot | None = None
+    relaxation: StartRelaxation | None = None
 
     @property
     def f(self) -> np.ndarray:
@@ -124,6 +158,7 @@ class Result:
                 "force_difference_rel": v.force_difference_rel,
                 "boundary_error": v.boundary_error,
                 "violations_rel": v.violations,
+                **({"start_relaxation": v.start_relaxation} if v.start_relaxation else {}),
             },
         }
 

@@ -19,8 +19,9 @@ from pmplan.planning.stages import hessian_couplings, stage_order
 from pmplan.planning.transcription import build
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-#: the two solvers' objectives (relative)
-SAME_OPTIMUM = 1e-3
+#: the two solvers' objectives (relative): 0.01 %, the issue's figure; measured 2.6e-6 to
+#: 1.1e-5 at 20 intervals and 2.1e-5 on paper_path_time_optimal at 50 (docs/performance.md)
+SAME_OPTIMUM = 1e-4
 #: intervals for these comparisons (seconds per solve)
 INTERVALS = 20
 #: IPOPT's tolerance for the reference optimum. At pmplan's tol = 1e-6 IPOPT stops

@@ -6,6 +6,10 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test test-fast test-slow lint bench docs clean
 
+# The tests run in parallel, one worker per core (at most 4: each holds its own CasADi
+# and compile cache handles), whole files per worker so that module fixtures are shared.
+PYTEST_PARALLEL ?= -n auto --maxprocesses=4 --dist loadfile
+
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
@@ -21,18 +25,18 @@ run: $(STAMP)
 ## The whole test suite: lint, the docs site, the fast tests, then the slow ones (what CI runs).
 test: test-fast test-slow
 
-## Lint, the docs site and the fast tests (about 10 minutes): the quick check while working.
+## Lint, the docs site and the fast tests (about 5 minutes on 2 cores): the quick check while working.
 test-fast: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q $(PYTEST_PARALLEL)
 
 ## The longer checks, marked `slow` (each holds a claim of the README or the docs).
 test-slow: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m slow
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m slow $(PYTEST_PARALLEL)
 
 ## The documentation site (mkdocs.yml) into site/; warnings are errors.
 docs: $(STAMP)

@@ -5,13 +5,11 @@ from __future__ import annotations
 import argparse
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from pmplan.cli.common import SubParsers, int_at_least
-from pmplan.io.csvfile import write_csv
 from pmplan.io.output import atomic_output_dir, check_output_dir
-from pmplan.io.provenance import write_summary
-from pmplan.planning.backends import get_backend
+from pmplan.io.results import ROBOT_FILE
 from pmplan.planning.problem import Problem
 from pmplan.planning.problem_file import load_problem
 
@@ -50,38 +48,20 @@ def register(sub: SubParsers) -> None:
 def write_result(
     result: Result, problem: Problem, out: Path, force: bool, verbose: bool = False
 ) -> None:
-    """trajectory.csv, summary.json, solution.png, solution.npz (the collocation
-    polynomials) and robot.toml (with [design]: the optimal robot) into ``out``
-    (atomically); summary.json records the provenance (versions, effective IPOPT
-    options, input files' sha256) and, with [design], the optimal parameters."""
-    from pmplan.control.solution import write_solution
+    """A result directory into ``out`` (atomically): the files of
+    ``pmplan.planning.result.write_result_files`` (trajectory.csv, summary.json with the
+    provenance, solution.npz, robot.toml: with [design], the optimal robot, written here
+    by ``pmplan.design``) and the plot solution.png."""
+    from pmplan.planning.result import write_result_files
     from pmplan.plotting import plot_solution, save_figure
 
     with atomic_output_dir(out, force) as tmp:
-        write_csv(tmp / "trajectory.csv", result.trajectory.columns())
         if result.design:  # co-design: robot.toml is the optimal robot, ready for pmplan solve
-            _write_design_robot(tmp / "robot.toml", result, problem)
-        # solution.npz, robot.toml (its sha256 recorded): pmplan.load_result
-        write_solution(tmp, result, problem, robot_written=bool(result.design))
-        summary = result.summary()
-        summary["problem_file"] = problem.source
-        summary["robot_file"] = problem.robot.params.source
-        write_summary(
-            tmp / "summary.json",
-            summary,
-            inputs={"problem": problem.source, "robot": problem.robot.params.source},
-            solver=_solver_record(problem, verbose),
-        )
+            _write_design_robot(tmp / ROBOT_FILE, result, problem)
+        write_result_files(tmp, result, problem, verbose, robot_written=bool(result.design))
         units = tuple(c.unit for c in problem.robot.mechanism.eta)
         fig = plot_solution(result.trajectory, problem.limits, title=problem.name, units=units)
         save_figure(fig, tmp / "solution.png")
-
-
-def _solver_record(problem: Problem, verbose: bool) -> dict[str, Any]:
-    """summary.json's solver: the name of the solver that ran and its effective options
-    (the backend's record, ``pmplan.planning.backends``)."""
-    backend = get_backend(problem.transcription.solver)
-    return backend.record(problem.transcription.ipopt, verbose)
 
 
 def _write_design_robot(path: Path, result: Result, problem: Problem) -> None:

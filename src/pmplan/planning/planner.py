@@ -6,184 +6,43 @@
 polynomials on a grid ``verify.refine`` times denser, and re-evaluates forces,
 q, q_d and every limit there with the model. A solve whose IPOPT status is not
 a success, or whose verification exceeds its tolerance, raises SolveError
-(``exc.result`` holds the typed Result for inspection).
+(``exc.result`` holds the typed Result for inspection). The Result type (also of a
+loaded result directory) is ``pmplan.planning.result``'s.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from pmplan.errors import PoseError, SolveError, VerificationError
 from pmplan.model.robot import Robot
-from pmplan.motion.trajectory import Trajectory, column_block, motion_columns
+from pmplan.motion.trajectory import Trajectory, motion_columns
 from pmplan.planning import warmstart
 from pmplan.planning.collocation import lagrange_matrix
 from pmplan.planning.limits import LIMITS, DenseSample
 from pmplan.planning.objective import needs_deformation
 from pmplan.planning.points import det_scale
-from pmplan.planning.problem import BoundaryState, Problem
+from pmplan.planning.problem import Problem
 from pmplan.planning.progress import ProgressCallback
+from pmplan.planning.result import CollocationPolynomial, Result, StartRelaxation, Verification
 from pmplan.planning.solver import RawSolution
 from pmplan.planning.transcription import CollocationNLP, build
 
-
-@dataclass(frozen=True)
-class Verification:
-    """The dense-grid re-evaluation of a solution.
-
-    max_limit_violation: the largest violation of any limit, relative to that limit
-    (0 when all hold); worst_limit: which; force_difference: the largest |f_NLP - f_model|
-    on the dense grid [N] (f_NLP: the NLP's force polynomial); force_difference_rel: the
-    same over the peak force; boundary_error: largest deviation of the dense trajectory's
-    ends from the boundary states (scaled); violations: per-limit relative violation;
-    start_relaxation: {start component: planned - given [SI]} of a re-plan whose start
-    state was relaxed (``StartRelaxation``; then ``passed`` is False: the plan does not
-    start where it was asked to; empty otherwise).
-    """
-
-    max_limit_violation: float
-    worst_limit: str
-    force_difference: float
-    force_difference_rel: float
-    boundary_error: float
-    passed: bool
-    violations: dict[str, float] = field(default_factory=dict)
-    start_relaxation: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class StartRelaxation:
-    """How a re-plan's start state was relaxed (``pmplan.planning.relaxation``): no plan
-    from the given start keeps the limits, so the plan starts from the nearest one that
-    does (the same pose; eta_d, eta_dd moved).
-
-    given, planned: the start state asked for (e.g. the measured one) and the one the
-    plan starts from; changes: {component ("phi_dd", ...): planned - given [SI]} of every
-    moved component; units: {component: unit} ("rad/s^2", ...); scaled_l1: the sum of
-    |changes| in the NLP's scaling (what the penalty minimized); penalty: its weight rho;
-    verified: whether the plan passed the dense verification from ``planned`` (every
-    limit, the force model, the boundary states); first_status: the solver's status of
-    the unrelaxed solve tried first ("" when the relaxed NLP was solved directly).
-    """
-
-    given: BoundaryState
-    planned: BoundaryState
-    changes: dict[str, float]
-    units: dict[str, str]
-    scaled_l1: float
-    penalty: float
-    verified: bool
-    first_status: str = ""
-
-    def describe(self) -> str:
-        """The moved components, e.g. "phi_dd +0.72 rad/s^2"."""
-        return ", ".join(f"{k} {v:+.3g} {self.units.get(k, '')}" for k, v in self.changes.items())
-
-
-@dataclass
-class Result:
-    """A solved (or failed) problem. Units SI; trajectory on the dense grid with the
-    columns of ``pmplan solve`` (trajectory.extra holds x, y, q*, q*_d, f*, and the
-    deformation deflection1, deflection2 [m], twist1, twist2 [rad]); robot: the robot
-    file it was planned for; raw: the NLP's own solution (for warm starts); design:
-    the optimal design parameters {robot-file key: value [SI]} ([design]; else empty),
-    design_robot: the robot with them (the one the dense verification ran on)."""
-
-    name: str
-    success: bool
-    status: str
-    objective: float
-    terms: dict[str, float]
-    duration: float
-    iterations: int
-    build_time: float
-    solve_time: float
-    trajectory: Trajectory
-    verification: Verification
-    n_variables: int
-    n_constraints: int
-    compatibility: str = "energy"
-    raw: RawSolution | None = None
-    robot: str = ""
-    design: dict[str, float] = field(default_factory=dict)
-    design_robot: Robot | None = None
-    relaxation: StartRelaxation | None = None
-
-    @property
-    def f(self) -> np.ndarray:
-        """Actuator forces on the dense grid (N, m) [N]."""
-        return column_block(self.trajectory.extra, "f")
-
-    @property
-    def peak_forces(self) -> np.ndarray:
-        """max_t |f_i| (m,) [N]."""
-        return np.abs(self.f).max(axis=0)
-
-    @property
-    def force_l2(self) -> float:
-        """The integral of f^T f dt on the dense grid [N^2 s] (trapezoidal)."""
-        return float(np.trapezoid(np.sum(self.f**2, axis=1), self.trajectory.t))
-
-    def summary(self) -> dict[str, Any]:
-        """The figures of summary.json."""
-        v = self.verification
-        return {
-            "problem": self.name,
-            "status": self.status,
-            "success": self.success,
-            "objective": self.objective,
-            "objective_terms": self.terms,
-            "duration_s": self.duration,
-            "peak_abs_force_N": self.peak_forces,
-            "force_l2_N2s": self.force_l2,
-            "deformation_compatibility": self.compatibility,
-            **self._deformation_peaks(),
-            "iterations": self.iterations,
-            "build_time_s": self.build_time,
-            "solve_time_s": self.solve_time,
-            "n_variables": self.n_variables,
-            "n_constraints": self.n_constraints,
-            **(self._design_summary() if self.design else {}),
-            "verification": {
-                "passed": v.passed,
-                "max_limit_violation_rel": v.max_limit_violation,
-                "worst_limit": v.worst_limit,
-                "force_difference_N": v.force_difference,
-                "force_difference_rel": v.force_difference_rel,
-                "boundary_error": v.boundary_error,
-                "violations_rel": v.violations,
-                **({"start_relaxation": v.start_relaxation} if v.start_relaxation else {}),
-            },
-        }
-
-    def _deformation_peaks(self) -> dict[str, Any]:
-        """summary.json's peak |deflection| [m] and |twist| [rad] (over-constrained only)."""
-        cols = self.trajectory.extra
-        if "deflection1" not in cols:
-            return {}
-        return {
-            "peak_abs_deflection_m": np.abs(column_block(cols, "deflection")).max(axis=0),
-            "peak_abs_twist_rad": np.abs(column_block(cols, "twist")).max(axis=0),
-        }
-
-    @property
-    def _design_units(self) -> dict[str, str]:
-        """The unit of each design key (the design robot's mechanism's design_keys)."""
-        return dict(self.design_robot.mechanism.design_keys) if self.design_robot else {}
-
-    def _design_summary(self) -> dict[str, Any]:
-        """summary.json's design (robot-file key: optimal value [SI]) and its units."""
-        return {
-            "design": dict(self.design),
-            "design_units": {k: self._design_units.get(k, "") for k in self.design},
-            "design_robot": str(self.design_robot.params.source) if self.design_robot else "",
-        }
+__all__ = [
+    "InitialGuess",
+    "Result",
+    "StartRelaxation",
+    "Verification",
+    "checked_result",
+    "dense_samples",
+    "design_robot",
+    "solve",
+    "verify",
+]
 
 
 def dense_samples(
@@ -413,11 +272,14 @@ def checked_result(
         verification=ver,
         n_variables=nlp.n_variables,
         n_constraints=nlp.n_constraints,
+        robot=robot,
+        polynomial=CollocationPolynomial(
+            nlp.tau, np.asarray(raw.X), np.asarray(raw.X_end), float(raw.T), nlp.to_eta
+        ),  # fmt: skip
         compatibility=problem.compatibility,
         raw=raw,
-        robot=str(problem.robot.params.source),
+        robot_file=str(problem.robot.params.source),
         design={k: float(v) for k, v in zip(keys, raw.design, strict=True)},
-        design_robot=robot if problem.design is not None else None,
     )
     if raise_on_failure and not raw.success:
         exc = SolveError(

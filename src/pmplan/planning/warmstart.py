@@ -45,8 +45,10 @@ class WarmStart:
 
 
 def from_result(result: Any) -> WarmStart:
-    """A WarmStart from a pmplan.planning.planner.Result (duck-typed: no import cycle)."""
-    return WarmStart(result.trajectory, f"<result {result.name}>", result.robot, result.raw)
+    """A WarmStart from a pmplan.planning.result.Result (duck-typed: no import cycle):
+    its trajectory, its robot file, its raw solution (None for a loaded Result)."""
+    robot = result.robot_file or None
+    return WarmStart(result.trajectory, f"<result {result.name}>", robot, result.raw)
 
 
 def from_path(

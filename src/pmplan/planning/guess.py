@@ -22,6 +22,7 @@ from pmplan.motion.trajectory import quintic
 from pmplan.planning.chain import CHAIN
 from pmplan.planning.collocation import PointGrid
 from pmplan.planning.layout import Layout
+from pmplan.planning.limits import LIMITS
 from pmplan.planning.points import ChainPointFunctions
 from pmplan.planning.problem import Problem
 
@@ -68,23 +69,31 @@ def boundary_states(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
 
 
 def jerk_limit(problem: Problem, n: int) -> np.ndarray:
-    """|u| bound (n,) [SI]: limits.eta_ddd_max, or inf (and inf with a path)."""
-    if problem.limits.eta_ddd_max is None or problem.path is not None:
-        return np.full(n, np.inf)
-    return np.asarray(problem.limits.eta_ddd_max, float)
+    """|u| bound (n,) [SI]: the tightest ``jerk_bound`` of the registered limits, or inf
+    (and inf with a path: the control is then the path parameter's jerk)."""
+    bound = np.full(n, np.inf)
+    if problem.path is not None:
+        return bound
+    for lim in LIMITS:
+        b = lim.jerk_bound(problem)
+        if b is not None:
+            bound = np.minimum(bound, b)
+    return bound
 
 
 def state_bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) (3n,) [SI] of the chain state: the box and |eta_d| (no path), or
-    0 <= s <= 1, s_d >= 0 (path)."""
-    lim = problem.limits
+    """(lo, hi) (3n,) [SI] of the chain state: the intersection of the registered
+    limits' ``state_bounds`` (the box, |eta_d|; no path), or 0 <= s <= 1, s_d >= 0
+    (path)."""
     if problem.path is not None:
         return np.array([0.0, 0.0, -np.inf]), np.array([1.0, np.inf, np.inf])
-    n = len(lim.eta_lower)
-    vmax = np.full(n, np.inf) if lim.eta_d_max is None else np.asarray(lim.eta_d_max, float)
-    inf = np.full(n, np.inf)
-    lo = np.concatenate([lim.eta_lower, -vmax, -inf])
-    return lo, np.concatenate([lim.eta_upper, vmax, inf])
+    size = CHAIN * problem.robot.mechanism.n
+    lo, hi = np.full(size, -np.inf), np.full(size, np.inf)
+    for lim in LIMITS:
+        bounds = lim.state_bounds(problem)
+        if bounds is not None:
+            lo, hi = np.maximum(lo, bounds[0]), np.minimum(hi, bounds[1])
+    return lo, hi
 
 
 def fill_bounds(layout: Layout, problem: Problem, sc: Scales) -> tuple[np.ndarray, np.ndarray]:

@@ -9,6 +9,10 @@ A ``Limit`` knows everything about one bound on the motion:
 - its NLP constraint block on the model's named outputs at the NLP's points
   (``add_rows``: pts["f"], pts["q"], pts["q_d"], pts["reach_margin"], pts["det_n"],
   each (rows, n_pts) [SI]), scaled by the limit so that every row is of order one;
+- where it bounds the decision variables themselves rather than adding rows, those
+  bounds (``state_bounds``: on the chain state (eta, eta_d, eta_dd) without a path;
+  ``jerk_bound``: on the control), which ``guess.state_bounds`` and
+  ``guess.jerk_limit`` intersect over the registry;
 - its dense verification check (``violations``: the largest excess over the limit,
   relative to it, on the dense grid of a ``DenseSample``);
 - where it has one, its retiming form (``retime_key``: the ``RetimeLimits`` field that
@@ -28,6 +32,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+
+from pmplan.planning.chain import CHAIN
 
 if TYPE_CHECKING:
     import casadi as ca
@@ -144,10 +150,30 @@ class Limit:
         """Append the limit's block(s) to cons: pts: the model's outputs (rows, n_pts)
         [SI] by name; E, Ed (n, n_pts): eta and eta_d at the points."""
 
+    def state_bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lo, hi) (CHAIN n,) [SI] on the chain state (eta, eta_d, eta_dd) at every point,
+        for a problem without a path (inf where unbounded); None: no such bounds."""
+        return None
+
+    def jerk_bound(self, problem: Problem) -> np.ndarray | None:
+        """|eta_ddd| bound (n,) [SI per s^3] on the control, for a problem without a
+        path; None: no such bound."""
+        return None
+
     def violations(self, problem: Problem, s: DenseSample) -> dict[str, float]:
         """{name: largest relative excess [-]} on the dense grid (``excess``); empty
         when the limit is unset."""
         return {}
+
+
+def _chain_rows(
+    problem: Problem, derivative: int, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (CHAIN n,) bounding only the ``derivative``-th block (0: eta, 1: eta_d)."""
+    n = problem.robot.mechanism.n
+    los, his = np.full((CHAIN, n), -np.inf), np.full((CHAIN, n), np.inf)
+    los[derivative], his[derivative] = lo, hi
+    return los.ravel(), his.ravel()
 
 
 def _vec(v: Any) -> np.ndarray:
@@ -365,7 +391,7 @@ class SingularityLimit(_MarginLimit):
 
 class BoxLimit(Limit):
     """eta_lower <= eta <= eta_upper [SI] (n,), default: the robot file's workspace. Without
-    a path the box is the state's bounds (``guess.state_bounds``); with one, rows on
+    a path the box is the state's bounds (``state_bounds``); with one, rows on
     eta = path(s) at the points."""
 
     name = "eta_box"
@@ -395,6 +421,10 @@ class BoxLimit(Limit):
             lo, hi = lim.eta_lower[:, None], lim.eta_upper[:, None]
             cons.add("path_eta", E, lo, hi, "eta in the box")
 
+    def state_bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray] | None:
+        lim = problem.limits
+        return _chain_rows(problem, 0, _vec(lim.eta_lower), _vec(lim.eta_upper))
+
     def violations(self, problem: Problem, s: DenseSample) -> dict[str, float]:
         lim = problem.limits
         span = lim.eta_upper - lim.eta_lower
@@ -419,6 +449,10 @@ class EtaSpeedLimit(Limit):
         if problem.path is not None and vmax is not None:
             cons.add("path_eta_d", Ed / vmax[:, None], -1.0, 1.0, "eta_d / eta_d_max")
 
+    def state_bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray] | None:
+        vmax = problem.limits.eta_d_max
+        return None if vmax is None else _chain_rows(problem, 1, -_vec(vmax), _vec(vmax))
+
     def violations(self, problem: Problem, s: DenseSample) -> dict[str, float]:
         vm = problem.limits.eta_d_max
         return {} if vm is None else {"eta_d_max": excess(np.abs(s.eta_d) - vm, vm)}
@@ -439,6 +473,10 @@ class JerkLimit(Limit):
                 "not enforced along a [path] (the "
                 "control there is the path parameter's jerk): remove it",
             )
+
+    def jerk_bound(self, problem: Problem) -> np.ndarray | None:
+        jm = problem.limits.eta_ddd_max
+        return None if jm is None else _vec(jm)
 
     def violations(self, problem: Problem, s: DenseSample) -> dict[str, float]:
         jm = problem.limits.eta_ddd_max

@@ -28,8 +28,14 @@ TOL_CLOSURE = 1e-12
 TOL_FD = 1e-6
 #: Power balance f . q_d = dE/dt, relative to sum_i |f_i q_d_i|.
 TOL_POWER = 1e-6
+#: Power balance along (49), relative as TOL_POWER: measured 3.8e-10 (paper), 4.2e-10
+#: (physical), docs/model.md's "3.8e-10".
+TOL_POWER_49 = 1e-9
 #: Two exact formulations of the same forces, relative to max |f|.
 TOL_EXACT = 1e-9
+#: NOC, stacked and Lagrange forces, relative to max |f|: measured 1.8e-16 to 3.2e-16
+#: (8.5e-14 N along (49)), docs/model.md's "equal to round-off".
+TOL_ROUNDOFF = 1e-13
 #: Finite-difference steps: positions/rotations in eta [m or rad], time [s].
 H_SPACE = 1e-4
 H_TIME = 1e-4
@@ -249,7 +255,7 @@ def _energy(robot, eta: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
     return np.asarray(k).ravel() + np.asarray(v).ravel()
 
 
-def _power_balance(robot, traj_at, t: np.ndarray, what: str) -> float:
+def _power_balance(robot, traj_at, t: np.ndarray, what: str, tol: float = TOL_POWER) -> float:
     """max relative |f . q_d - dE/dt| along traj_at(t) -> (eta, eta_d, eta_dd) (n, 3)."""
     eta, eta_d, eta_dd = traj_at(t)
     f = robot.actuation_forces(eta, eta_d, eta_dd)
@@ -265,7 +271,7 @@ def _power_balance(robot, traj_at, t: np.ndarray, what: str) -> float:
     scale = np.sum(np.abs(f * q_d), axis=1) + 1e-9
     err = np.abs(power - dE) / scale
     k = int(np.argmax(err))
-    assert err[k] < TOL_POWER, (
+    assert err[k] < tol, (
         f"{what}: f.q_d = {power[k]:.9g} W but dE/dt = {dE[k]:.9g} W at t = {t[k]:.4g} s"
     )
     return float(err.max())
@@ -278,7 +284,7 @@ def test_power_balance_paper_trajectory(robot):
         tr = quintic(t, start, end, dur)
         return tr.eta, tr.eta_d, tr.eta_dd
 
-    _power_balance(robot, at, np.linspace(0.005, 0.495, 99), "trajectory (49)")
+    _power_balance(robot, at, np.linspace(0.005, 0.495, 99), "trajectory (49)", TOL_POWER_49)
 
 
 def test_power_balance_random_smooth_trajectories(robot):
@@ -365,11 +371,11 @@ def test_noc_equals_lagrange(preset):
     eta, eta_d, eta_dd = random_states(robot, 200, seed=8)
     f = robot.actuation_forces(eta, eta_d, eta_dd)
     f_lag = np.asarray(lag(eta.T, eta_d.T, eta_dd.T)).T
-    _close(f, f_lag, f"{preset}: NOC forces != Lagrange forces", tol=TOL_EXACT)
+    _close(f, f_lag, f"{preset}: NOC forces != Lagrange forces", tol=TOL_ROUNDOFF)
     tr = paper_trajectory(101)
     f = robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd)
     f_lag = np.asarray(lag(tr.eta.T, tr.eta_d.T, tr.eta_dd.T)).T
-    _close(f, f_lag, f"{preset}: NOC != Lagrange along (49)", tol=TOL_EXACT)
+    _close(f, f_lag, f"{preset}: NOC != Lagrange along (49)", tol=TOL_ROUNDOFF)
 
 
 def test_paper_block_matrices_eq41(robot):
@@ -466,7 +472,8 @@ def test_stacked_inverse_dynamics_equals_noc(preset):
     fn = ca.Function("stacked", [e, ed, edd], [ca.cse(f)])
     eta, eta_d, eta_dd = random_states(robot, 100, seed=11)
     got = np.asarray(fn.map(100)(eta.T, eta_d.T, eta_dd.T)).T
-    _close(got, robot.actuation_forces(eta, eta_d, eta_dd), f"{preset}: stacked != NOC", TOL_EXACT)
+    f_noc = robot.actuation_forces(eta, eta_d, eta_dd)
+    _close(got, f_noc, f"{preset}: stacked != NOC", TOL_ROUNDOFF)
     lag = lagrange_inverse_dynamics(robot.params)
     f_lag = np.asarray(lag(eta.T, eta_d.T, eta_dd.T)).T
-    _close(got, f_lag, f"{preset}: stacked != Lagrange", TOL_EXACT)
+    _close(got, f_lag, f"{preset}: stacked != Lagrange", TOL_ROUNDOFF)

@@ -25,6 +25,9 @@ ROBOTS = ("paper", "physical")
 FD_STEP = 1e-6
 #: relative agreement of the indices and singular values with the finite-difference route
 RTOL_FD = 1e-6
+#: the same for w, sigma, M~ and J~ at the poses of test_indices_match_finite_differences:
+#: measured 2.2e-10 (w), 1.8e-10 (sigma), 6.4e-10 (M~), 4.6e-10 (J~) (docs/dme.md's figures)
+RTOL_FD_INDICES = 2e-9
 #: numpy pinv cut-off for the finite-difference J~_R (its third singular value is FD noise)
 PINV_RCOND = 1e-7
 #: the third singular value of J~_R relative to the first (exact rank 2)
@@ -99,27 +102,27 @@ def test_indices_match_finite_differences(robot):
         np.testing.assert_allclose(
             el.M_tilde,
             ref["M_tilde"],
-            rtol=RTOL_FD,
-            atol=RTOL_FD * np.abs(ref["M_tilde"]).max(),
+            rtol=RTOL_FD_INDICES,
+            atol=RTOL_FD_INDICES * np.abs(ref["M_tilde"]).max(),
             err_msg=f"M~ vs finite differences of the actuator forces, {msg}",
         )
         np.testing.assert_allclose(
             el.J_tilde,
             ref["J_tilde"],
-            rtol=RTOL_FD,
-            atol=RTOL_FD * np.abs(ref["J_tilde"]).max(),
+            rtol=RTOL_FD_INDICES,
+            atol=RTOL_FD_INDICES * np.abs(ref["J_tilde"]).max(),
             err_msg=f"J~ vs finite differences of the platform pose, {msg}",
         )
         np.testing.assert_allclose(
-            el.sigma_T, ref["sigma_T"], rtol=RTOL_FD, err_msg=f"sigma_T, {msg}"
+            el.sigma_T, ref["sigma_T"], rtol=RTOL_FD_INDICES, err_msg=f"sigma_T, {msg}"
         )
         np.testing.assert_allclose(
-            el.sigma_R, ref["sigma_R"], rtol=RTOL_FD, err_msg=f"sigma_R, {msg}"
+            el.sigma_R, ref["sigma_R"], rtol=RTOL_FD_INDICES, err_msg=f"sigma_R, {msg}"
         )
         w_T_ref = ref["sigma_T"][-1] / ref["sigma_T"][0]
         w_R_ref = ref["sigma_R"][1] / ref["sigma_R"][0]
-        np.testing.assert_allclose(w_T, w_T_ref, rtol=RTOL_FD, err_msg=f"w_T, {msg}")
-        np.testing.assert_allclose(w_R, w_R_ref, rtol=RTOL_FD, err_msg=f"w_R, {msg}")
+        np.testing.assert_allclose(w_T, w_T_ref, rtol=RTOL_FD_INDICES, err_msg=f"w_T, {msg}")
+        np.testing.assert_allclose(w_R, w_R_ref, rtol=RTOL_FD_INDICES, err_msg=f"w_R, {msg}")
         assert el.w_T == w_T and el.w_R == w_R, f"dme_ellipsoids and dme_indices differ, {msg}"
 
 
@@ -395,3 +398,183 @@ def test_projected_rotational_index_is_the_forward_dynamics_image(robot):
         )
         gaps.append(abs(res["w_R_proj"][k] - res["w_R"][k]))
     assert max(gaps) > 1e-3, f"projection and split (47) coincide: {gaps}"
+
+
+# ------------------------------------------------------- docs/dme.md's figures
+#: Mirror asymmetry max |w(theta, phi) - w(theta, -phi)| over the full grid: measured
+#: 2.2e-14 (w_T), 1.2e-10 (w_R) on the paper preset (docs/dme.md: "2e-14", "1e-10").
+ASYM_W_T = 1e-13
+ASYM_W_R = 5e-10
+#: |correlation| of w with |q1| within one height, every height (measured <= 0.04).
+CORR_WITHIN_HEIGHT = 0.05
+DEG = np.pi / 180.0
+
+
+def _stated(value: float, stated: str, what: str) -> None:
+    """value within one unit of the last digit of the figure as docs/dme.md writes it."""
+    unit = 10.0 ** -(len(stated.split(".")[1]) if "." in stated else 0)
+    assert abs(value - float(stated)) <= unit, f"{what}: recomputed {value:.6g}, stated {stated}"
+
+
+def _quiet(name: str) -> Robot:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        return Robot.preset(name)
+
+
+@pytest.mark.slow
+def test_full_grid_figures_of_dme_md():
+    """docs/dme.md's figures of the 61 x 41 x 41 maps (paper, physical, prs presets) and of
+    the paper preset's grid extended above 80 mm."""
+    paper, physical = _quiet("paper"), _quiet("physical")
+    m = dme.dme_map(paper)
+    mm = 1e3 * m.z
+
+    def k(z_mm: float) -> int:
+        return int(np.argmin(np.abs(mm - z_mm)))
+
+    c = len(m.phi) // 2  # phi = 0; theta index 0 is -10 deg (the box edge, 0.175 rad)
+    for got, stated, what in (
+        (m.w_R[k(40), 0, [0, c, -1]], ("0.229", "0.383", "0.229"), "w_R along phi, 40 mm"),
+        (m.w_R[k(40), [0, len(m.theta) // 2, -1], c], ("0.383", "0.279", "0.153"), "w_R, theta"),
+        (m.w_R[k(80), 0, [0, c, -1]], ("0.632", "0.580", "0.632"), "w_R along phi, 80 mm"),
+        (m.w_R_proj[k(40), 0, [0, c, -1]], ("0.623", "0.807", "0.623"), "w_R_proj, 40 mm"),
+    ):
+        for v, st in zip(got, stated, strict=True):
+            _stated(float(v), st, what)
+    for kz in range(k(20), k(70) + 1):  # w_R peaks on phi = 0 along phi, 20-70 mm
+        assert np.ma.argmax(m.w_R[kz, 0]) == c, f"w_R at {mm[kz]:.0f} mm peaks off phi = 0"
+    assert np.ma.argmax(m.w_T[k(40)]) // len(m.phi) == 0, "w_T largest off theta = -10 deg"
+    assert np.ma.argmax(m.w_R[k(40)]) // len(m.phi) == 0, "w_R largest off theta = -10 deg"
+    for z_mm in (60, 70, 80):
+        th = m.theta[np.ma.argmax(m.w_T[k(z_mm), :, c])]
+        assert -0.5 * DEG <= th <= 9.5 * DEG, f"w_T at {z_mm} mm peaks at {th / DEG:.1f} deg"
+    asym_T = float(np.ma.abs(m.w_T - m.w_T[:, :, ::-1]).max())
+    asym_R = float(np.ma.abs(m.w_R - m.w_R[:, :, ::-1]).max())
+    assert asym_T < ASYM_W_T and asym_R < ASYM_W_R, f"mirror asymmetry {asym_T}, {asym_R}"
+    kT, kR, kP = (int(np.ma.argmax(w)) for w in (m.w_GT, m.w_GR, m.w_GR_proj))
+    _stated(mm[kT], "67", "height of the w_GT maximum [mm]")
+    _stated(float(m.w_GT[kT]), "0.514", "w_GT maximum")
+    _stated(float(m.w_GT[k(80)]), "0.428", "w_GT at 80 mm")
+    assert np.all(np.diff(m.w_GR) > 0), "w_GR not rising monotonically over [20, 80] mm"
+    _stated(float(m.w_GR[k(20)]), "0.085", "w_GR at 20 mm")
+    _stated(float(m.w_GR[k(80)]), "0.553", "w_GR at 80 mm")
+    _stated(mm[kP], "68", "height of the w_GR_proj maximum [mm]")
+    _stated(float(m.w_GR_proj[kP]), "0.668", "w_GR_proj maximum")
+    _stated(float(m.w_GR_proj[k(80)]), "0.644", "w_GR_proj at 80 mm")
+    _stated(float(m.w_GR_proj[k(50)]), "0.63", "w_GR_proj at 50 mm")
+    _stated(float(m.w_GR[k(50)]), "0.34", "w_GR at 50 mm")
+    assert abs(float(m.w_T.min()) - 1.7e-3) <= 0.1e-3, f"smallest w_T {m.w_T.min():.3g}"
+    # the parallel singularity: 32 points beyond it, at z = 20, 21 mm, theta >= 9 deg,
+    # |phi| >= 7.5 deg; valid fractions 0.990 and 0.998
+    beyond = np.argwhere(m.status == dme.STATUS_BEYOND_SINGULARITY)
+    assert len(beyond) == 32, f"{len(beyond)} points beyond the singularity, stated 32"
+    assert set(np.round(mm[beyond[:, 0]]).astype(int)) == {20, 21}, "beyond: heights"
+    assert m.theta[beyond[:, 1]].min() >= 9 * DEG, "beyond: theta below 9 deg"
+    assert np.abs(m.phi[beyond[:, 2]]).min() >= 7.5 * DEG, "beyond: |phi| below 7.5 deg"
+    _stated(100 * len(beyond) / m.status.size, "0.03", "share of the box beyond [%]")
+    _stated(float(m.valid_fraction[k(20)]), "0.990", "valid fraction at 20 mm")
+    _stated(float(m.valid_fraction[k(21)]), "0.998", "valid fraction at 21 mm")
+    # mean |q1| over heights against w_G; within one height
+    Z, TH, PH = np.meshgrid(m.z, m.theta, m.phi, indexing="ij")
+    q = np.asarray(paper.fn.ik(eta=np.vstack([Z.ravel(), TH.ravel(), PH.ravel()]))["q"])
+    q1 = np.ma.array(np.abs(q[0]).reshape(Z.shape), mask=np.ma.getmaskarray(m.w_T))
+    mean_q1 = q1.mean(axis=(1, 2))
+    _stated(1e3 * float(mean_q1[k(20)]), "117.5", "mean |q1| at 20 mm [mm]")
+    _stated(1e3 * float(mean_q1[k(80)]), "69.6", "mean |q1| at 80 mm [mm]")
+    _stated(float(np.corrcoef(mean_q1, m.w_GR)[0, 1]), "-0.95", "corr(|q1|, w_GR) over z")
+    _stated(float(np.corrcoef(mean_q1, m.w_GT)[0, 1]), "-0.80", "corr(|q1|, w_GT) over z")
+    for kz in range(len(m.z)):
+        for w in (m.w_T, m.w_R):
+            r = float(np.ma.corrcoef(q1[kz].ravel(), w[kz].ravel())[0, 1])
+            assert abs(r) < CORR_WITHIN_HEIGHT, f"corr(|q1|, w) = {r:.3g} at {mm[kz]:.0f} mm"
+    # extended above 80 mm: w_GR peaks at 85 mm (0.578), 12 % unreachable there, from 83.5 mm
+    e = dme.dme_map(paper, z=np.arange(0.0800, 0.0901, 0.0005))
+    ke = int(np.ma.argmax(e.w_GR))
+    _stated(1e3 * e.z[ke], "85", "height of the w_GR maximum, extended grid [mm]")
+    _stated(float(e.w_GR[ke]), "0.578", "w_GR maximum, extended grid")
+    _stated(100 * (1 - e.valid_fraction[ke]), "12", "unreachable share at 85 mm [%]")
+    first = int(np.argmax(e.valid_fraction < 1))
+    _stated(1e3 * e.z[first], "83.5", "lowest height with unreachable points [mm]")
+    # the physical preset
+    p = dme.dme_map(physical)
+    _stated(1e3 * p.z[int(np.ma.argmax(p.w_GT))], "52", "physical: height of max w_GT")
+    _stated(float(p.w_GT.max()), "0.459", "physical: w_GT maximum")
+    assert int(np.ma.argmax(p.w_GR)) == len(p.z) - 1, "physical: w_GR not largest at 80 mm"
+    _stated(1e3 * p.z[int(np.ma.argmax(p.w_GR_proj))], "34", "physical: max w_GR_proj")
+    _stated(float(p.w_GR[k(20)]), "0.339", "physical: w_GR at 20 mm")
+    _stated(float(p.w_GR_proj[k(50)]), "0.72", "physical: w_GR_proj at 50 mm")
+    _stated(float(p.w_GR[k(50)]), "0.48", "physical: w_GR at 50 mm")
+    assert abs(float(p.w_T.min()) - 2.6e-5) <= 0.1e-5, f"physical: smallest w_T {p.w_T.min()}"
+    # the 3-PRS over its box
+    r = dme.dme_map(_quiet("prs"))
+    counts = [int(np.sum(r.status == s)) for s in range(4)]
+    assert counts == [102480, 0, 61, 0], f"3-PRS statuses ok/unreachable/singular/beyond {counts}"
+    for w, lo, hi in ((r.w_T, "0.0135", "0.349"), (r.w_R, "0.970", "0.998")):
+        _stated(float(w.min()), lo, "3-PRS: smallest index")
+        _stated(float(w.max()), hi, "3-PRS: largest index")
+    _stated(float(r.w_R_proj.min()), "0.964", "3-PRS: smallest w_R_proj")
+    _stated(float(r.w_R_proj.max()), "0.998", "3-PRS: largest w_R_proj")
+    for w, st in ((r.w_GT, "0.1985"), (r.w_GR, "0.9811"), (r.w_GR_proj, "0.9798")):
+        assert float(w.max() - w.min()) < 1e-9, "3-PRS: a global index depends on z"
+        _stated(float(w.mean()), st, "3-PRS: global index")
+    corners = r.w_T[:, [0, -1]][:, :, [0, -1]]
+    _stated(float(corners.min()), "0.35", "3-PRS: w_T at the box's corners")
+
+
+@pytest.mark.slow
+def test_parameter_study_table_of_dme_md():
+    """docs/dme.md's parameter study (notebooks/03_dme.ipynb): one parameter at a time,
+    13 x 11 x 11 grid, mean over z of w_GT, w_GR, heights of their maxima, masked points."""
+    base = _quiet("paper").params
+    table = {  # variant: (mean w_GT, z* [mm], mean w_GR, z* [mm], masked points)
+        "paper": ("0.380", "65", "0.330", "80", 4),
+        "l1 0.85": ("0.393", "65", "0.344", "80", 4),
+        "l1 1.15": ("0.367", "70", "0.318", "80", 4),
+        "l2 0.85": ("0.373", "65", "0.327", "80", 2),
+        "l2 1.15": ("0.387", "70", "0.332", "80", 4),
+        "l3 0.85": ("0.376", "60", "0.360", "70", 219),
+        "l3 1.15": ("0.345", "70", "0.269", "80", 4),
+        "l4 0.85": ("0.346", "60", "0.303", "80", 74),
+        "l4 1.15": ("0.388", "70", "0.343", "80", 8),
+        "platform 2": ("0.444", "65", "0.368", "80", 4),
+        "platform 5": ("0.398", "65", "0.340", "80", 4),
+        "platform 20": ("0.371", "65", "0.324", "80", 4),
+    }
+    for variant, (gt, zt, gr, zr, masked) in table.items():
+        name, _, value = variant.partition(" ")
+        params = base
+        if name.startswith("l"):
+            geometry = replace(base.geometry, **{name: getattr(base.geometry, name) * float(value)})
+            params = base.with_changes(geometry=geometry)
+        elif name == "platform":
+            params = base.with_changes(platform=replace(base.platform, mass=float(value)))
+        m = dme.dme_map(Robot(params), nz=13, ntheta=11, nphi=11)
+        _stated(float(m.w_GT.mean()), gt, f"{variant}: mean w_GT")
+        _stated(1e3 * m.z[int(np.ma.argmax(m.w_GT))], zt, f"{variant}: z* of w_GT [mm]")
+        _stated(float(m.w_GR.mean()), gr, f"{variant}: mean w_GR")
+        _stated(1e3 * m.z[int(np.ma.argmax(m.w_GR))], zr, f"{variant}: z* of w_GR [mm]")
+        bad = int(np.sum(m.status != dme.STATUS_OK))
+        assert bad == masked, f"{variant}: {bad} masked points, stated {masked}"
+
+
+def test_singular_surface_figures_of_dme_md():
+    """Where det J_q = 0 crosses the paper's box (docs/dme.md): theta at z = 20 mm for
+    |phi| = 0.175 rad (the box edge), 8.6 deg, 7.45 deg; at z = 21.5 mm; clear at 22 mm."""
+    from scipy.optimize import brentq
+
+    paper = _quiet("paper")
+
+    def det(z: float, theta: float, phi: float) -> float:
+        return float(paper.fn.ik(eta=np.array([z, theta, phi]))["det_Jq"])
+
+    ref = np.sign(det(*paper.params.workspace.centre))
+    for z, phi, stated in (
+        (0.020, 0.175, "8.71"),
+        (0.020, 8.6 * DEG, "9.36"),
+        (0.020, 7.45 * DEG, "9.88"),
+        (0.0215, 0.175, "9.72"),
+    ):
+        theta = brentq(lambda th, z=z, phi=phi: det(z, th, phi), 0.10, 0.175, xtol=1e-12)
+        _stated(theta / DEG, stated, f"det J_q = 0 at z = {z} m, |phi| = {phi:.4g} rad [deg]")
+    assert np.sign(det(0.022, 0.175, 0.175)) == ref, "det J_q changes sign at z = 22 mm"

@@ -22,10 +22,12 @@ import time
 import warnings
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from pmplan import Robot
 from pmplan.analysis.reactions import declared_reaction_function, reaction_functions
+from pmplan.analysis.reactions.declared import declared_reaction_expressions
 from pmplan.mechanisms.pur_psr.params import PhysicalConsistencyWarning
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -114,6 +116,10 @@ def main() -> None:
         rows.append((name, fn.n_instructions(), t / N_BATCH))
     print("3-PRS (prs preset)")
     _print(rows)
+    sym = [ca.SX.sym(name, prs.n) for name in ("eta", "eta_d", "eta_dd")]
+    ex = declared_reaction_expressions(prs, *sym)
+    sx = ca.Function("declared_sx", sym, ca.cse(list(ex.values())))
+    print(f"declared_reaction_expressions after cse: {sx.n_instructions()} instructions")
 
 
 if __name__ == "__main__":

@@ -45,8 +45,10 @@ from pmplan.motion.trajectory import paper_trajectory, quintic
 PRESETS = ("paper", "physical")
 N_STATES = 6
 #: Newton-Euler residuals with FD accelerations (O(h^2) ~ 1e-8), relative to the largest
-#: reaction force [N] (moments: times l3).
-TOL_NE = 1e-6
+#: reaction force [N] (moments: times l3): measured 2.0e-8 (docs/reactions.md).
+TOL_NE = 6e-8
+#: The reactions' f against the NOC forces, relative: measured 1.7e-15 (docs/reactions.md).
+TOL_F_NOC = 5e-15
 #: Two exact computations of the same quantity (rounding only), relative.
 TOL_EXACT = 1e-9
 #: Time step of the finite differences along eta(t) = eta + eta_d t + eta_dd t^2 / 2 [s].
@@ -172,7 +174,7 @@ def test_actuator_forces_equal_noc(robot, compatibility):
         f = solve_reactions(robot, e, ed, edd, compatibility).f
         f_noc = robot.actuation_forces(e, ed, edd)
         np.testing.assert_allclose(
-            f, f_noc, rtol=0, atol=TOL_EXACT * np.abs(f_noc).max(), err_msg="f != NOC forces"
+            f, f_noc, rtol=0, atol=TOL_F_NOC * np.abs(f_noc).max(), err_msg="f != NOC forces"
         )
 
 
@@ -469,3 +471,116 @@ def test_functions_differentiate_for_the_planner():
         ]
     )
     np.testing.assert_allclose(np.asarray(J(*x)), fd, rtol=1e-6, atol=1e-15)
+
+
+def _stated(value: float, stated: str, what: str) -> None:
+    """value within one unit of the last digit of the figure as docs/reactions.md writes it
+    ("0.0385": within 1e-4; "3.4e-2": within 0.1e-2)."""
+    mantissa, _, exponent = stated.partition("e")
+    digits = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    unit = 10.0 ** (-digits + (int(exponent) if exponent else 0))
+    assert abs(value - float(stated)) <= unit, f"{what}: recomputed {value:.6g}, stated {stated}"
+
+
+def test_reactions_md_figures():
+    """docs/reactions.md's figures along (49) at 501 samples (2001 for the pole's growth):
+    the singular time and pose of the paper's conditions, the Fig. 4/5 table (both forms,
+    t < 0.40 s and the whole of (49)), the physical preset's deformation, compat_det of the
+    energy form, the conditioning of the rigid system at random states, EI and GJ, and the
+    section that would match the paper's peaks."""
+    mm, mrad, deg = 1e3, 1e3, 180.0 / np.pi
+
+    def peaks(robot: Robot, samples: int, form: str, t_max: float = np.inf) -> dict:
+        tr = paper_trajectory(samples)
+        R = solve_reactions(robot, tr.eta, tr.eta_d, tr.eta_dd, form)
+        k = tr.t < t_max
+        W = {j: np.asarray(w)[k] for j, w in R.wrenches.items()}
+        return {
+            "deflection": np.abs(R.deformation.deflection[k]).max(axis=0) * mm,
+            "twist": np.abs(R.deformation.twist[k]).max(axis=0) * mrad,
+            "F": {j: float(np.linalg.norm(w[:, :3], axis=1).max()) for j, w in W.items()},
+            "M": {j: float(np.linalg.norm(w[:, 3:], axis=1).max()) for j, w in W.items()},
+            "det": R.compat_det[k],
+            "f": np.abs(R.f[k]).max(axis=0),
+        }
+
+    paper, physical = load_robot("paper"), load_robot("physical")
+    # the singular time of the paper's conditions, both presets
+    for robot in (paper, physical):
+        fns = reaction_functions(robot, "paper")
+        tr = paper_trajectory(501)
+
+        def det_at(t: float, fns=fns, tr=tr) -> float:
+            s = quintic([t], tr.eta[0], tr.eta[-1], 0.5)
+            return float(fns.reactions(s.eta[0], s.eta_d[0], s.eta_dd[0])[4])
+
+        t0 = brentq(det_at, 0.43, 0.45, xtol=1e-12)
+        _stated(t0, "0.4415", f"{robot.params.name}: singular time [s]")
+        eta = quintic([t0], tr.eta[0], tr.eta[-1], 0.5).eta[0]
+        _stated(eta[0] * mm, "79.2", "z there [mm]")
+        _stated(eta[1] * deg, "9.73", "theta there [deg]")
+        _stated(eta[2] * deg, "9.73", "phi there [deg]")
+    table = {  # (form, t_max): deflection 1/2 [mm], twist 1/2 [mrad], |F| A1, B1 [N],
+        # |M| A1, B1, B3 [N m]
+        ("paper", 0.40): (("0.0385", "0.0385"), ("2.36", "2.36"), "280", ("1.75", "4.41", "6.26")),
+        ("paper", np.inf): (("2.17", "2.17"), ("400", "400"), "1846", ("119", "171", "6.26")),
+        ("energy", np.inf): (
+            ("0.0525", "0.0259"),
+            ("1.54", "0.53"),
+            "281",
+            ("2.55", "3.74", "6.26"),
+        ),
+    }
+    for (form, t_max), (deflection, twist, force, moments) in table.items():
+        p = peaks(paper, 501, form, t_max)
+        what = f"{form}, t < {t_max} s"
+        for i in range(2):
+            _stated(float(p["deflection"][i]), deflection[i], f"{what}: deflection {i + 1} [mm]")
+            if twist[i] == "400":  # "0.40 rad"
+                _stated(float(p["twist"][i]) / mrad, "0.40", f"{what}: twist {i + 1} [rad]")
+            else:
+                _stated(float(p["twist"][i]), twist[i], f"{what}: twist {i + 1} [mrad]")
+        for joint in ("A1", "B1"):
+            _stated(p["F"][joint], force, f"{what}: max |F| at {joint} [N]")
+        for joint, stated in zip(("A1", "B1", "B3"), moments, strict=True):
+            _stated(p["M"][joint], stated, f"{what}: max |M| at {joint} [N m]")
+        if t_max < np.inf or form == "energy":  # B3 carries the largest moment
+            assert max(p["M"], key=p["M"].get) == "B3", f"{what}: largest moment off B3"
+        for i, stated in enumerate(("268", "199", "27")):
+            _stated(float(p["f"][i]), stated, f"{what}: peak f{i + 1} [N]")
+        if form == "energy":
+            assert 3.2 <= p["det"].min() and p["det"].max() <= 4.0, "energy compat_det range"
+            _stated(float(p["deflection"][0] / p["deflection"][1]), "2", "deflection ratio")
+    pole = peaks(paper, 2001, "paper")
+    _stated(pole["F"]["B1"] / 1e6, "2.2", "max |F_B1| with 2001 samples [MN]")
+    for form, deflection, twist in (("paper", "0.0367", "3.11"), ("energy", "0.0522", "1.58")):
+        p = peaks(physical, 501, form, 0.40 if form == "paper" else np.inf)
+        _stated(float(p["deflection"][0]), deflection, f"physical, {form}: deflection [mm]")
+        _stated(float(p["twist"][0]), twist, f"physical, {form}: twist [mrad]")
+    # the rigid system's and the closed system's conditioning at random states
+    for robot in (paper, physical):
+        eta, eta_d, eta_dd = random_states(robot, N_STATES, seed=4)
+        fns = reaction_functions(robot, "paper")
+        row, row_c, col = _scaling(robot)
+        rigid, closed = [], []
+        for k in range(N_STATES):
+            A, _, C, _ = (np.asarray(x) for x in fns.rigid_system(eta[k], eta_d[k], eta_dd[k]))
+            As, Cs = row[:, None] * A * col[None, :], row_c[:, None] * C * col[None, :]
+            s = np.linalg.svd(As, compute_uv=False)
+            s_full = np.linalg.svd(np.vstack([As, Cs]), compute_uv=False)
+            rigid.append(s[-1] / s[0])
+            closed.append(s_full[-1] / s_full[0])
+        _stated(min(rigid), "3.4e-2", "smallest rcond of the scaled rigid system")
+        _stated(min(closed), "9.0e-3", "smallest rcond of the scaled 44 x 44 system")
+    # the section: EI, GJ; the torsion-to-bending ratio; the section matching the paper
+    st = paper.params.stiffness
+    EI, GJ = st.E * st.I_bend, st.G * st.J_torsion
+    _stated(EI, "33.9", "EI [N m^2]")
+    _stated(GJ, "25.5", "GJ [N m^2]")
+    p = peaks(paper, 501, "paper", 0.40)
+    deflection, twist = float(p["deflection"][0]) / mm, float(p["twist"][0]) / mrad
+    _stated(twist / deflection, "61", "twist / deflection [rad/m]")
+    _stated(0.01 / 0.0148e-3, "676", "the paper's twist / deflection [rad/m]")
+    _stated(0.01 / twist, "4", "the paper's twist over pmplan's")
+    _stated(EI * deflection / 0.0148e-3, "88", "EI matching the paper's deflection [N m^2]")
+    _stated(GJ * twist / 0.01, "6", "GJ matching the paper's twist [N m^2]")

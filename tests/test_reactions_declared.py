@@ -35,8 +35,17 @@ N_STATES = 6
 #: Two exact computations of the same quantity (rounding only), relative to the largest
 #: reaction force [N] (moments: divided by the length scale).
 TOL_EXACT = 1e-9
-#: Newton-Euler with finite-difference accelerations (O(h^2)), relative.
-TOL_FD = 1e-6
+#: Newton-Euler with finite-difference accelerations (O(h^2)), relative, on the 3-PRS's
+#: seeded states: measured 6.7e-9 (docs/reactions.md's "7e-9").
+TOL_FD_PRS = 2e-8
+#: Newton-Euler with exact twists, the free directions and f against the NOC forces,
+#: relative: measured 6.2e-15, 2.2e-17 and 1.4e-14 (docs/reactions.md).
+TOL_ROUNDOFF = 5e-14
+#: The reactions' components along the joints' free directions, relative: measured 2.2e-17.
+TOL_FREE = 1e-16
+#: The 2PUR-PSR's generic solve against its closed form, relative: measured 1.1e-14 (the
+#: wrenches, held at TOL_ROUNDOFF) and 9.1e-12 (the deformation).
+TOL_DEFORMATION = 3e-11
 #: Time step of the finite differences along eta + eta_d t + eta_dd t^2 / 2 [s].
 H_TIME = 1e-4
 #: Rates: peak eta_d [SI/s] and eta_dd [SI/s^2] (of trajectory (49)'s size).
@@ -191,16 +200,16 @@ def _forms(robot: Robot) -> list[str | None]:
 
 
 def test_newton_euler_closes_on_every_body(robot: Robot) -> None:
-    """Exact twists: residual <= 1e-9 of the largest reaction, every state and form;
+    """Exact twists: residual <= TOL_ROUNDOFF of the largest reaction, every state and form;
     zero along every joint's free directions."""
     eta, eta_d, eta_dd = seeded_states(robot, N_STATES, seed=3)
     for form in _forms(robot):
         for k in range(len(eta)):
             W, f = declared_solution(robot, eta[k], eta_d[k], eta_dd[k], form)
             r = ne_residual(robot, eta[k], eta_d[k], eta_dd[k], W, f)
-            assert r <= TOL_EXACT, f"{robot.params.name} {form}: NE residual {r:.2e}, state {k}"
+            assert r <= TOL_ROUNDOFF, f"{robot.params.name} {form}: NE residual {r:.2e}, state {k}"
             z = free_direction_components(robot, eta[k], W)
-            assert z <= TOL_EXACT, f"{robot.params.name} {form}: free component {z:.2e}"
+            assert z <= TOL_FREE, f"{robot.params.name} {form}: free component {z:.2e}"
 
 
 def test_newton_euler_closes_with_fd_accelerations_prs() -> None:
@@ -211,7 +220,7 @@ def test_newton_euler_closes_with_fd_accelerations_prs() -> None:
     for k in range(len(eta)):
         R = solve_reactions(robot, eta[k], eta_d[k], eta_dd[k])
         r = ne_residual(robot, eta[k], eta_d[k], eta_dd[k], R.wrenches, R.f, fd=True)
-        assert r <= TOL_FD, f"3-PRS: NE residual {r:.2e} with FD accelerations, state {k}"
+        assert r <= TOL_FD_PRS, f"3-PRS: NE residual {r:.2e} with FD accelerations, state {k}"
 
 
 def test_actuator_forces_equal_noc_model(robot: Robot) -> None:
@@ -222,12 +231,12 @@ def test_actuator_forces_equal_noc_model(robot: Robot) -> None:
     for form in _forms(robot):
         f = solve_reactions(robot, eta, eta_d, eta_dd, form).f
         err = np.abs(f - f_noc).max() / scale
-        assert err <= TOL_EXACT, f"{robot.params.name} {form}: f vs NOC {err:.2e}"
+        assert err <= TOL_ROUNDOFF, f"{robot.params.name} {form}: f vs NOC {err:.2e}"
         f_gen = np.array(
             [declared_solution(robot, *s, form)[1] for s in zip(eta, eta_d, eta_dd, strict=True)]
         )
         err = np.abs(f_gen - f_noc).max() / scale
-        assert err <= TOL_EXACT, f"{robot.params.name} {form}: generic f vs NOC {err:.2e}"
+        assert err <= TOL_ROUNDOFF, f"{robot.params.name} {form}: generic f vs NOC {err:.2e}"
 
 
 @pytest.mark.parametrize("preset", ("paper", "physical"))
@@ -256,11 +265,11 @@ def test_pur_psr_generic_solve_equals_closed_form(preset: str, form: str) -> Non
                 F = w[:3] + out["f"].ravel()[j.actuator] * axes[j.axes[0]]
                 w[3:] += np.cross(points[j.point] - com[j.body_b], F)
             err = np.abs(w - ref.wrenches[legacy][k]) / np.r_[1, 1, 1, L, L, L] / scale
-            assert err.max() <= TOL_EXACT, f"{preset} {form} {legacy}: {err.max():.2e}, state {k}"
+            assert err.max() <= TOL_ROUNDOFF, f"{preset} {form} {legacy}: {err.max():.2e}, #{k}"
         for key in ("deflection", "twist"):
             a, b = out[key].ravel(), getattr(ref.deformation, key)[k]
             err = np.abs(a - b).max() / np.abs(b).max()
-            assert err <= TOL_EXACT, f"{preset} {form} {key}: {err:.2e}, state {k}"
+            assert err <= TOL_DEFORMATION, f"{preset} {form} {key}: {err:.2e}, state {k}"
 
 
 def test_system_sizes_and_rank() -> None:

@@ -28,6 +28,7 @@ from pmplan.analysis import (
     dme_map,
     joint_reactions,
 )
+from pmplan.control.mpc import MPC, MPCOptions
 from pmplan.control.solution import load_result
 from pmplan.errors import (
     ConfigError,
@@ -77,6 +78,8 @@ __all__ = [
     "Horizon",
     "KinematicMaps",
     "Limits",
+    "MPC",
+    "MPCOptions",
     "PmplanError",
     "Pose",
     "PoseError",

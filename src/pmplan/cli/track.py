@@ -3,7 +3,12 @@
 Feedforward from pmplan plus PD on q (gains from --bandwidth and --damping, or the
 [controller] table of --config), on the engine's model of the robot, optionally
 mismatched (--payload %, --viscous, --coulomb rail friction, --f-limit); compared with
-the same PD without feedforward (unless --no-compare). Writes into --out (atomically):
+the same PD without feedforward (unless --no-compare); with --mpc also the
+model-predictive controller (``pmplan.control.MPC``: a QP per control step over
+--horizon intervals of --sample-time, force limit --f-limit, the robot file's box and
+strokes) against the same plant. --kick-mm, --kick-deg start the plant off the plan's
+start pose (every length coordinate by the mm, every angle by the degrees). Writes into
+--out (atomically):
 
 - ``tracking_<run>.csv`` per run: t [s], q1..qm _ref and engine [m], eta's names (the
   mechanism's, e.g. z, theta, phi) _ref and engine [SI], the platform point Px, Py, Pz
@@ -12,19 +17,27 @@ the same PD without feedforward (unless --no-compare). Writes into --out (atomic
   parasitic translations included) and rotation, the forces, the findings
   (stated errors exceeded, the engine stopping, drives at their limit), and the ratio of
   the feedforward + PD errors to PD alone;
+- with --mpc, ``mpc_steps.csv``: per control step t [s], qp, qp_solved, saturated,
+  slack, step_time, cpu_time [s], f1..fm [N]; summary.json has its step counts, the
+  saturated steps and the step-time p50, p99 and max, and the MPC's errors over
+  feedforward + PD's (max, settled, RMS);
 - ``tracking.png``.
 
 A motion that is not tracked within the stated errors (--q-tol, --eta-tol) is a finding,
 printed and written, with exit status 0.
 
 --config FILE (TOML): [controller] bandwidth_hz, damping, feedforward, step_s, q_tol_m,
-eta_tol; [mismatch] payload_percent, viscous_Ns_per_m, coulomb_N, coulomb_speed_m_per_s,
-f_limit_N. Options given on the command line override the file.
+eta_tol, settle_s; [mismatch] payload_percent, viscous_Ns_per_m, coulomb_N,
+coulomb_speed_m_per_s, f_limit_N, kick_mm, kick_deg; [mpc] horizon, sample_time_s,
+bandwidth_hz, damping, observer_gain (a [mpc] table runs the MPC, as --mpc does).
+Options given on the command line override the file.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +54,7 @@ CONFIG_KEYS: dict[str, dict[str, tuple[str, float]]] = {
         "step_s": ("step", 1.0),
         "q_tol_m": ("q_tol", 1.0),
         "eta_tol": ("eta_tol", 1.0),
+        "settle_s": ("settle", 1.0),
     },
     "mismatch": {
         "payload_percent": ("payload", 0.01),
@@ -48,6 +62,15 @@ CONFIG_KEYS: dict[str, dict[str, tuple[str, float]]] = {
         "coulomb_N": ("coulomb", 1.0),
         "coulomb_speed_m_per_s": ("coulomb_speed", 1.0),
         "f_limit_N": ("f_limit", 1.0),
+        "kick_mm": ("kick_mm", 1.0),
+        "kick_deg": ("kick_deg", 1.0),
+    },
+    "mpc": {
+        "horizon": ("mpc_horizon", 1.0),
+        "sample_time_s": ("mpc_sample_time", 1.0),
+        "bandwidth_hz": ("mpc_bandwidth", 1.0),
+        "damping": ("mpc_damping", 1.0),
+        "observer_gain": ("mpc_observer_gain", 1.0),
     },
 }
 
@@ -72,6 +95,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--coulomb", type=finite_float(), default=None, help="rail Coulomb friction [N]")
     p.add_argument("--f-limit", type=finite_float(), default=None, help="actuator force limit [N]")
+    p.add_argument("--kick-mm", type=finite_float(), default=None, help="start kick, lengths [mm]")
+    p.add_argument("--kick-deg", type=finite_float(), default=None, help="start kick, angles [deg]")
+    p.add_argument("--mpc", action="store_true", help="also run the MPC against the same plant")
+    p.add_argument("--horizon", type=int, default=None, help="MPC horizon [intervals] (20)")
+    p.add_argument(
+        "--sample-time", type=finite_float(), default=None, help="MPC sample time [s] (1e-3)"
+    )
+    p.add_argument(
+        "--mpc-bandwidth", type=finite_float(), default=None, help="MPC design bandwidth [Hz] (40)"
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.set_defaults(func=run)
 
@@ -92,7 +125,11 @@ def _from_config(path: str) -> dict[str, Any]:
                     f"unknown key; expected {sorted(CONFIG_KEYS[table])}",
                 )
             name, scale = CONFIG_KEYS[table][key]
-            if name == "feedforward":
+            if name == "mpc_horizon":
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise ConfigError(path, f"{table}.{key}", value, "expected an integer")
+                out[name] = value
+            elif name == "feedforward":
                 if not isinstance(value, bool):
                     raise ConfigError(path, f"{table}.{key}", value, "expected true or false")
                 out[name] = value
@@ -103,8 +140,10 @@ def _from_config(path: str) -> dict[str, Any]:
     return out
 
 
-def options_from_args(args: argparse.Namespace) -> Any:
-    """TrackingOptions from --config and the options (ConfigError for bad values)."""
+def options_from_args(args: argparse.Namespace) -> tuple[Any, tuple[float, float] | None]:
+    """TrackingOptions from --config and the options (ConfigError for bad values), and the
+    start kick (length [m], angle [rad]) or None (``tracking.kick`` makes the robot's)."""
+    from pmplan.control.mpc import MPCOptions
     from pmplan.control.tracking import Mismatch, TrackingOptions
 
     fields = _from_config(args.config) if args.config else {}
@@ -120,6 +159,14 @@ def options_from_args(args: argparse.Namespace) -> Any:
         "f_limit": args.f_limit,
     }
     fields.update({k: v for k, v in cli.items() if v is not None})
+    cli_mpc = {
+        "kick_mm": args.kick_mm,
+        "kick_deg": args.kick_deg,
+        "mpc_horizon": args.horizon,
+        "mpc_sample_time": args.sample_time,
+        "mpc_bandwidth": args.mpc_bandwidth,
+    }
+    fields.update({k: v for k, v in cli_mpc.items() if v is not None})
     if args.no_feedforward:
         fields["feedforward"] = False
     src = args.config or "options"
@@ -127,29 +174,43 @@ def options_from_args(args: argparse.Namespace) -> Any:
         "bandwidth": lambda v: v >= 0, "damping": lambda v: v > 0, "step": lambda v: v > 0,
         "q_tol": lambda v: v > 0, "eta_tol": lambda v: v > 0, "payload": lambda v: v > -1,
         "viscous": lambda v: v >= 0, "coulomb": lambda v: v >= 0,
-        "coulomb_speed": lambda v: v > 0, "f_limit": lambda v: v > 0,
+        "coulomb_speed": lambda v: v > 0, "f_limit": lambda v: v > 0, "settle": lambda v: v >= 0,
+        "mpc_horizon": lambda v: v >= 1, "mpc_sample_time": lambda v: v > 0,
+        "mpc_bandwidth": lambda v: v > 0, "mpc_damping": lambda v: v >= 2**-0.5,
+        "mpc_observer_gain": lambda v: 0 <= v <= 1,
     }  # fmt: skip
     for name, ok in checks.items():
         if name in fields and not ok(fields[name]):
             raise ConfigError(src, name, fields[name], "out of range")
+    kick_mm, kick_deg = fields.pop("kick_mm", 0.0), fields.pop("kick_deg", 0.0)
+    mpc_keys = {k: fields.pop(k) for k in list(fields) if k.startswith("mpc_")}
+    mpc = None
+    if args.mpc or mpc_keys:
+        mpc = MPCOptions(**{k.removeprefix("mpc_"): v for k, v in mpc_keys.items()})
     mm = {k: fields.pop(k) for k in list(fields) if k in Mismatch.__dataclass_fields__}
-    return TrackingOptions(mismatch=Mismatch(**mm), **fields)
+    kick = (1e-3 * kick_mm, math.radians(kick_deg)) if kick_mm or kick_deg else None
+    return TrackingOptions(mismatch=Mismatch(**mm), mpc=mpc, **fields), kick
 
 
 def run(args: argparse.Namespace) -> int:
     from pmplan.control.solution import load_result
-    from pmplan.control.tracking import compare, error_ratio, track
+    from pmplan.control.tracking import compare, error_ratio, kick, mpc_ratio, track
     from pmplan.io.csvfile import write_csv
     from pmplan.io.output import atomic_output_dir, check_output_dir
     from pmplan.io.provenance import write_summary
     from pmplan.plotting import plot_tracking, save_figure
 
-    opts = options_from_args(args)
+    opts, kick_spec = options_from_args(args)
     out = check_output_dir(Path(args.out), args.force)
     result = load_result(args.result)
+    if kick_spec is not None:
+        kicked = dataclasses.replace(opts.mismatch, kick=kick(result.robot, *kick_spec))
+        opts = opts.with_changes(mismatch=kicked)
     if args.no_compare or not opts.feedforward:
         label = "ff_pd" if opts.feedforward else "pd"
         runs = {label: track(result, opts, "feedforward + PD" if opts.feedforward else "PD alone")}
+        if opts.mpc is not None:
+            runs["mpc"] = track(result, opts, "MPC", controller="mpc")
     else:
         runs = compare(result, opts)
     ratio = error_ratio(runs)
@@ -162,9 +223,13 @@ def run(args: argparse.Namespace) -> int:
         "runs": {k: r.summary() for k, r in runs.items()},
         "ff_pd_over_pd_error_ratio": ratio,
     }
+    if opts.mpc is not None:
+        summary["mpc_over_ff_pd_error_ratio"] = mpc_ratio(runs)
     with atomic_output_dir(out, args.force) as tmp:
         for key, r in runs.items():
             write_csv(tmp / f"tracking_{key}.csv", r.columns())
+            if r.mpc_steps is not None:
+                write_csv(tmp / "mpc_steps.csv", r.mpc_steps)
         write_summary(
             tmp / "summary.json",
             summary,
@@ -187,6 +252,14 @@ def run(args: argparse.Namespace) -> int:
             f"position {r.position_error_max.max():.3g} m, rotation "
             f"{r.rotation_error_max:.3g} rad"
         )
+        if r.mpc is not None:
+            st = r.mpc
+            p50, p99, mx = (1e3 * st["step_time_s"][k] for k in ("p50", "p99", "max"))
+            print(
+                f"    MPC: {st['steps']} steps ({st['qp_steps']} QP, {st['qp_failed_steps']} "
+                f"not solved), {st['saturated_steps']} saturated; step time p50 {p50:.3g} ms, "
+                f"p99 {p99:.3g} ms, max {mx:.3g} ms"
+            )
         for finding in r.findings:
             print(f"    finding: {finding}")
     if ratio:
@@ -194,7 +267,14 @@ def run(args: argparse.Namespace) -> int:
             f"  feedforward + PD / PD alone: q error x{ratio['q_error']:.3g}, "
             f"eta error x{ratio['eta_error']:.3g}"
         )
-    print(
-        f"wrote {out}/summary.json, tracking.png, " + ", ".join(f"tracking_{k}.csv" for k in runs)
-    )
+    mr = summary.get("mpc_over_ff_pd_error_ratio")
+    if mr:
+        print(
+            f"  MPC / feedforward + PD: q error x{mr['q_error']:.3g} (settled "
+            f"x{mr['q_error_settled']:.3g}, RMS x{mr['q_error_rms']:.3g}), eta error "
+            f"x{mr['eta_error']:.3g} (settled x{mr['eta_error_settled']:.3g}, RMS "
+            f"x{mr['eta_error_rms']:.3g})"
+        )
+    files = [f"tracking_{k}.csv" for k in runs] + (["mpc_steps.csv"] if "mpc" in runs else [])
+    print(f"wrote {out}/summary.json, tracking.png, " + ", ".join(files))
     return 0

@@ -23,6 +23,14 @@ translations) and its rotation (the angle of R_ref^T R [rad], parasitic rotation
 included). Sizes and names come from the mechanism (n, m, eta's names). A motion that is
 not tracked within the stated errors, or on which the engine fails, is a finding of the
 run.
+
+With ``TrackingOptions.mpc`` set, ``compare`` also runs the model-predictive controller
+(``pmplan.control.mpc.MPC``, run "mpc") against the same plant: sampled every
+``MPCOptions.sample_time`` (a multiple of the engine step) on the engine's state at the
+start of the step, its command held until the next sample (zero-order hold), its force
+limit the drives' (``Mismatch.f_limit``) unless the options give one. The feedforward +
+PD law stays continuous (evaluated at every Newton iterate of the engine). A kick
+(``Mismatch.kick``) starts the plant off the plan's start pose.
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from pmplan.control.mpc import MPC, MPCOptions, StepInfo
 from pmplan.control.solution import LoadedResult
 from pmplan.crosscheck import (
     CrosscheckError,
@@ -43,13 +52,27 @@ from pmplan.crosscheck import (
     simulate,
     step_count,
 )
+from pmplan.crosscheck.backend import load_exudyn
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import column_block
 
 #: Dimension of space (the platform point P (3,)).
 SPACE = 3
 
-__all__ = ["Mismatch", "TrackingOptions", "TrackingRun", "compare", "pd_gains", "plant", "track"]
+__all__ = [
+    "Mismatch",
+    "TrackingOptions",
+    "TrackingRun",
+    "compare",
+    "kick",
+    "mpc_ratio",
+    "pd_gains",
+    "plant",
+    "track",
+]
+
+#: Engine steps per MPC sample must be an integer to within this [-].
+SAMPLE_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -59,7 +82,8 @@ class Mismatch:
     payload: the platform's mass and inertia scaled by (1 + payload) [-] (0.2: +20 %);
     viscous: rail viscous friction c [N s/m]; coulomb: rail Coulomb friction F_c [N],
     smoothed as F_c tanh(q_d / coulomb_speed) (coulomb_speed [m/s]); f_limit: the drives'
-    force limit [N] (None: unlimited).
+    force limit [N] (None: unlimited); kick (n,) [SI]: the plant starts at eta_plan(0) +
+    kick, at the plan's start velocity (None: on the plan; ``kick()`` makes one).
     """
 
     payload: float = 0.0
@@ -67,6 +91,7 @@ class Mismatch:
     coulomb: float = 0.0
     coulomb_speed: float = 1e-3
     f_limit: float | None = None
+    kick: tuple[float, ...] | None = None
 
     def describe(self) -> str:
         """One line: the mismatch in words ("none" if nominal)."""
@@ -79,7 +104,16 @@ class Mismatch:
             parts.append(f"Coulomb friction {self.coulomb:g} N")
         if self.f_limit is not None:
             parts.append(f"force limit {self.f_limit:g} N")
+        if self.kick is not None and any(self.kick):
+            parts.append("start kick (" + ", ".join(f"{v:.3g}" for v in self.kick) + ") SI")
         return ", ".join(parts) or "none"
+
+
+def kick(robot: Robot, length: float = 1e-4, angle: float = np.deg2rad(0.1)) -> tuple[float, ...]:
+    """A start kick (n,) [SI] for ``Mismatch.kick``: every task coordinate of the robot's
+    mechanism offset by +length [m] if it is a length (unit "m"), else by +angle [rad]
+    (defaults: 0.1 mm and 0.1 deg)."""
+    return tuple(length if c.unit == "m" else angle for c in robot.mechanism.eta)
 
 
 @dataclass(frozen=True)
@@ -89,7 +123,9 @@ class TrackingOptions:
     bandwidth [Hz] and damping [-] of the PD on q (bandwidth 0: no PD); feedforward: add
     pmplan's inverse dynamics; step: the engine's time step [s]; q_tol [m] and eta_tol
     [m, rad] (also for the platform point P [m] and its rotation [rad]): the stated
-    tracking errors; mismatch: see Mismatch.
+    tracking errors; mismatch: see Mismatch; mpc: the model-predictive controller's
+    options (None: compare() runs no MPC); settle [s]: the "settled" errors are the
+    largest from t >= settle on (after a kick has died out).
     """
 
     bandwidth: float = 20.0
@@ -99,6 +135,8 @@ class TrackingOptions:
     q_tol: float = 1e-5
     eta_tol: float = 1e-4
     mismatch: Mismatch = field(default_factory=Mismatch)
+    mpc: MPCOptions | None = None
+    settle: float = 0.02
 
     def with_changes(self, **kw: Any) -> TrackingOptions:
         """A copy with some fields replaced."""
@@ -117,7 +155,10 @@ class TrackingRun:
     what the drives gave (after the force limit); Kp (m,) [N/m], Kd (m,) [N s/m];
     eta_names: the task coordinates' names; findings: what did not hold (empty: tracked
     within the stated errors); failed: the engine stopped before the end (the arrays end
-    there).
+    there); controller: "ff_pd" (feedforward + PD, or PD alone) or "mpc"; mpc: the MPC's
+    figures (step counts, saturated steps, step-time p50, p99, max [s]; None for the PD
+    runs); mpc_steps: its per-step log (columns t, qp, qp_solved, saturated, slack,
+    step_time, cpu_time, f1..fm).
     """
 
     label: str
@@ -137,6 +178,9 @@ class TrackingRun:
     eta_names: tuple[str, ...] = ("z", "theta", "phi")
     findings: list[str] = field(default_factory=list)
     failed: bool = False
+    controller: str = "ff_pd"
+    mpc: dict[str, Any] | None = None
+    mpc_steps: dict[str, np.ndarray] | None = None
 
     @property
     def m(self) -> int:
@@ -152,6 +196,28 @@ class TrackingRun:
     def eta_error_max(self) -> np.ndarray:
         """max_t |eta - eta_ref| (n,) [SI]."""
         return _max_abs(self.eta - self.eta_ref, len(self.eta_names))
+
+    @property
+    def q_error_rms(self) -> np.ndarray:
+        """The RMS over the run's steps of q - q_ref (m,) [m]."""
+        return _rms(self.q - self.q_ref, self.m)
+
+    @property
+    def eta_error_rms(self) -> np.ndarray:
+        """The RMS over the run's steps of eta - eta_ref (n,) [SI]."""
+        return _rms(self.eta - self.eta_ref, len(self.eta_names))
+
+    @property
+    def q_error_settled(self) -> np.ndarray:
+        """max |q - q_ref| from t >= options.settle on (m,) [m]."""
+        s = self.t >= self.options.settle
+        return _max_abs((self.q - self.q_ref)[s], self.m)
+
+    @property
+    def eta_error_settled(self) -> np.ndarray:
+        """max |eta - eta_ref| from t >= options.settle on (n,) [SI]."""
+        s = self.t >= self.options.settle
+        return _max_abs((self.eta - self.eta_ref)[s], len(self.eta_names))
 
     @property
     def position_error_max(self) -> np.ndarray:
@@ -170,12 +236,18 @@ class TrackingRun:
 
     def summary(self) -> dict[str, Any]:
         """The figures of summary.json for this run."""
-        return {
-            "label": self.label,
-            "feedforward": self.options.feedforward,
-            "bandwidth_Hz": self.options.bandwidth,
-            "Kp_N_per_m": self.Kp,
-            "Kd_Ns_per_m": self.Kd,
+        if self.controller == "mpc":
+            head: dict[str, Any] = {"label": self.label, "controller": "mpc", "mpc": self.mpc}
+        else:
+            head = {
+                "label": self.label,
+                "controller": "ff_pd",
+                "feedforward": self.options.feedforward,
+                "bandwidth_Hz": self.options.bandwidth,
+                "Kp_N_per_m": self.Kp,
+                "Kd_Ns_per_m": self.Kd,
+            }
+        return head | {
             "mismatch": self.options.mismatch.describe(),
             "tracked": self.tracked,
             "failed": self.failed,
@@ -184,6 +256,11 @@ class TrackingRun:
             "q_error_max_m": self.q_error_max,
             "eta_names": list(self.eta_names),
             "eta_error_max_SI": self.eta_error_max,
+            "settle_s": self.options.settle,
+            "q_error_settled_m": self.q_error_settled,
+            "eta_error_settled_SI": self.eta_error_settled,
+            "q_error_rms_m": self.q_error_rms,
+            "eta_error_rms_SI": self.eta_error_rms,
             "platform_position_error_max_m": self.position_error_max,
             "platform_rotation_error_max_rad": self.rotation_error_max,
             "f_given_minus_plan_max_N": _max_abs(self.f_given - self.f_plan, self.m),
@@ -212,6 +289,10 @@ class TrackingRun:
 
 def _max_abs(a: np.ndarray, width: int) -> np.ndarray:
     return np.abs(a).max(axis=0) if a.size else np.full(width, np.nan)
+
+
+def _rms(a: np.ndarray, width: int) -> np.ndarray:
+    return np.sqrt(np.mean(a**2, axis=0)) if a.size else np.full(width, np.nan)
 
 
 def plant(robot: Robot, mismatch: Mismatch) -> Robot:
@@ -288,31 +369,54 @@ def _friction(m: Mismatch, q_d: np.ndarray) -> np.ndarray:
     return -m.viscous * q_d - m.coulomb * np.tanh(q_d / m.coulomb_speed)
 
 
-def track(result: LoadedResult, options: TrackingOptions, label: str = "run") -> TrackingRun:
-    """One closed-loop run of the plan in the engine (see module doc). Never raises for a
-    motion that cannot be tracked: the engine's failure becomes a finding."""
+def _start_motion(result: LoadedResult, mismatch: Mismatch) -> Motion:
+    """The engine's motion for its initial state: the plan, shifted by the kick."""
+    traj = result.evaluate(np.linspace(0.0, result.duration, 5))
+    if mismatch.kick is not None:
+        k = np.asarray(mismatch.kick, float)
+        if k.shape != (result.robot.mechanism.n,):
+            raise ValueError(f"Mismatch.kick: {mismatch.kick!r} is not one value per eta")
+        traj = dataclasses.replace(traj, eta=traj.eta + k)
+    return Motion(traj)
+
+
+def track(
+    result: LoadedResult, options: TrackingOptions, label: str = "run",
+    controller: str = "ff_pd",
+) -> TrackingRun:  # fmt: skip
+    """One closed-loop run of the plan in the engine (see module doc) with the controller
+    "ff_pd" (feedforward + PD, PD alone if options.feedforward is off) or "mpc"
+    (options.mpc, default MPCOptions()). Never raises for a motion that cannot be tracked:
+    the engine's failure becomes a finding."""
+    if controller not in ("ff_pd", "mpc"):
+        raise ValueError(f"controller: {controller!r} is not 'ff_pd' or 'mpc'")
     robot = result.robot
     opts = options
-    traj = result.evaluate(np.linspace(0.0, result.duration, 5))
-    motion = Motion(traj)
+    motion = _start_motion(result, opts.mismatch)
     ref = _Reference(result)
-    Kp, Kd = pd_gains(robot, traj.eta[0], opts.bandwidth, opts.damping)
+    Kp, Kd = pd_gains(robot, result.evaluate(np.zeros(1)).eta[0], opts.bandwidth, opts.damping)
+    n = step_count(result.duration, opts.step)
+    h = result.duration / n
+    mpc_law = _MPCLaw(result, opts, h) if controller == "mpc" else None
 
     def law(t: float, model: EngineModel) -> np.ndarray:
         q, q_d = model.slider_state()
-        return _drive_force(opts, ref, Kp, Kd, t, q, q_d) + _friction(opts.mismatch, q_d)
+        if mpc_law is not None:
+            f = mpc_law(t, model)
+        else:
+            f = _drive_force(opts, ref, Kp, Kd, t, q, q_d)
+        return f + _friction(opts.mismatch, q_d)
 
     model = build_engine_model(plant(robot, opts.mismatch), motion, forces=law)
     model.add_platform_sensors()
     for i, body in enumerate(model.actuated):
         model.add_node_sensor(f"pos{i + 1}", body, "Position")
         model.add_node_sensor(f"vel{i + 1}", body, "Velocity")
-    n = step_count(result.duration, opts.step)
     t = np.linspace(0.0, result.duration, n + 1)
     findings: list[str] = []
     failed = False
     try:
-        settings = EngineSettings(step=result.duration / n, loads_jacobian=2)  # PD: stiff loads
+        settings = EngineSettings(step=h, loads_jacobian=2)  # PD, friction: stiff loads
         simulate(model, settings, 0.0, result.duration, n)
     except CrosscheckError as exc:
         failed = True
@@ -320,13 +424,113 @@ def track(result: LoadedResult, options: TrackingOptions, label: str = "run") ->
         t_last = float(data[-1, 0]) if data.size else 0.0
         t = t[t <= t_last + 1e-12]
         findings.append(f"the engine stopped at t = {t_last:.4g} s: {exc}")
-    return _collect(result, opts, label, model, t, ref, Kp, Kd, findings, failed)
+    run = _collect(result, opts, label, model, t, ref, Kp, Kd, findings, failed, mpc_law)
+    return run
+
+
+class _MPCLaw:
+    """The MPC as the engine's force law: a new command at each sample time (from the
+    engine's state at the start of the step), held in between (zero-order hold)."""
+
+    def __init__(self, result: LoadedResult, opts: TrackingOptions, h: float) -> None:
+        mo = opts.mpc or MPCOptions()
+        if mo.f_max is None and opts.mismatch.f_limit is not None:
+            mo = dataclasses.replace(mo, f_max=opts.mismatch.f_limit)
+        ratio = mo.sample_time / h
+        if abs(ratio - round(ratio)) > SAMPLE_TOL * max(1.0, ratio) or round(ratio) < 1:
+            raise ValueError(
+                f"MPCOptions.sample_time {mo.sample_time:g} s is not a multiple of the engine "
+                f"step {h:g} s (TrackingOptions.step {opts.step:g} s rounded to the duration)"
+            )
+        self.options = mo
+        self.mpc = MPC.from_result(result, mo)
+        self.every = int(round(ratio))  # engine steps per sample
+        self.h = h
+        self.commands: list[np.ndarray] = []  # per sample j, held over its steps
+        self.infos: list[StepInfo] = []
+
+    def sample_of(self, t: float) -> int:
+        """The sample whose hold interval contains the engine step ending at t [s]."""
+        if t <= 0.0:
+            return 0
+        return int(np.floor((t - self.h) / (self.every * self.h) + 1e-6))
+
+    def __call__(self, t: float, model: EngineModel) -> np.ndarray:
+        j = self.sample_of(t)
+        while len(self.commands) <= j:  # a new sample: the state at the step's start
+            jj = len(self.commands)
+            q, q_d = _slider_state_at_start(model, t <= 0.0)
+            f, info = self.mpc.step(jj * self.options.sample_time, q, q_d)
+            self.commands.append(f)
+            self.infos.append(info)
+        return self.commands[j]
+
+    def given(self, t: np.ndarray) -> np.ndarray:
+        """The commands (k, m) [N] held at the engine's step times t (k,) [s]."""
+        idx = np.array([min(self.sample_of(float(tk)), len(self.commands) - 1) for tk in t])
+        return np.asarray(self.commands)[idx] if len(idx) else np.empty((0, self.mpc.m))
+
+    def step_columns(self) -> dict[str, np.ndarray]:
+        """mpc_steps CSV columns, one row per control step: t [s], qp (0: closed form, 1:
+        the QP), qp_solved (1 unless the QP's status was not "solved"), saturated (0/1),
+        slack [SI], step_time, cpu_time [s], f1..fm [N] (the command)."""
+        inf = self.infos
+        cols: dict[str, np.ndarray] = {
+            "t": np.array([i.k for i in inf], float) * self.options.sample_time,
+            "qp": np.array([i.path == "qp" for i in inf], float),
+            "qp_solved": np.array([i.qp_status in ("", "solved") for i in inf], float),
+            "saturated": np.array([i.saturated for i in inf], float),
+            "slack": np.array([i.slack for i in inf], float),
+            "step_time": np.array([i.solve_time for i in inf], float),
+            "cpu_time": np.array([i.cpu_time for i in inf], float),
+        }
+        f = np.asarray(self.commands).reshape(len(inf), -1)
+        for i in range(f.shape[1]):
+            cols[f"f{i + 1}"] = f[:, i]
+        return cols
+
+    def summary(self) -> dict[str, Any]:
+        """The MPC's figures for summary.json: options, step counts and step times [s]."""
+        st = self.mpc.stats
+        o = self.options
+        return {
+            "horizon": o.horizon,
+            "sample_time_s": o.sample_time,
+            "bandwidth_Hz": o.bandwidth,
+            "damping": o.damping,
+            "f_max_N": None if self.mpc.f_max is None else self.mpc.f_max,
+            "observer_gain": o.observer_gain,
+            "steps": st.steps,
+            "closed_form_steps": st.closed_form,
+            "qp_steps": st.qp,
+            "qp_failed_steps": st.qp_failed,
+            "saturated_steps": st.saturated,
+            "softened_steps": st.softened,
+            "step_time_s": st.percentiles(),
+            "step_cpu_time_s": st.percentiles(cpu=True),
+        }
+
+
+def _slider_state_at_start(model: EngineModel, initial: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The engine's actuator state q, q_d (m,) [m, m/s] at the start of the current step
+    (initial: the initial state, before the first step)."""
+    exu, _, _ = load_exudyn()
+    cfg = exu.ConfigurationType.Current if initial else exu.ConfigurationType.StartOfStep
+    m = len(model.actuated)
+    q, q_d = np.empty(m), np.empty(m)
+    for i, (body, (k, s)) in enumerate(zip(model.actuated, model.rail_axes, strict=True)):
+        node = model.nodes[body]
+        pos = model.mbs.GetNodeOutput(node, exu.OutputVariableType.Position, configuration=cfg)
+        vel = model.mbs.GetNodeOutput(node, exu.OutputVariableType.Velocity, configuration=cfg)
+        q[i] = s * pos[k] - model.rail_offset[i]
+        q_d[i] = s * vel[k]
+    return q, q_d
 
 
 def _collect(
     result: LoadedResult, opts: TrackingOptions, label: str, model: EngineModel,
     t: np.ndarray, ref: _Reference, Kp: np.ndarray, Kd: np.ndarray,
-    findings: list[str], failed: bool,
+    findings: list[str], failed: bool, mpc_law: _MPCLaw | None = None,
 ) -> TrackingRun:  # fmt: skip
     """The run's arrays from the engine's sensors at times t, and its findings."""
     robot = result.robot
@@ -349,9 +553,14 @@ def _collect(
         rot_err = _rotation_angle(np.einsum("kji,kjl->kil", R_ref, R))
         plan_q = column_block(plan.extra, "q")
         f_plan = column_block(plan.extra, "f")
-        f_given = np.array(
-            [_drive_force(opts, ref, Kp, Kd, tk, q[k], q_d[k]) for k, tk in enumerate(t)]
-        )
+        if mpc_law is not None:
+            f_given = mpc_law.given(t)
+            lim = opts.mismatch.f_limit
+            f_given = f_given if lim is None else np.clip(f_given, -lim, lim)
+        else:
+            f_given = np.array(
+                [_drive_force(opts, ref, Kp, Kd, tk, q[k], q_d[k]) for k, tk in enumerate(t)]
+            )
         eta_ref = plan.eta
     else:
         q = plan_q = f_plan = f_given = np.empty((0, m))
@@ -363,6 +572,11 @@ def _collect(
         eta_names=robot.mechanism.eta_names,
     )  # fmt: skip
     run.failed = failed
+    if mpc_law is not None:
+        run.controller = "mpc"
+        run.mpc = mpc_law.summary()
+        run.mpc_steps = mpc_law.step_columns()
+        run.Kp = run.Kd = np.zeros(m)
     run.findings = findings + _error_findings(run)
     return run
 
@@ -407,7 +621,8 @@ def _error_findings(run: TrackingRun) -> list[str]:
 
 def compare(result: LoadedResult, options: TrackingOptions) -> dict[str, TrackingRun]:
     """The run with the options' feedforward setting ("ff_pd", or "pd" if off) and, when
-    feedforward is on and the PD has a bandwidth, the same with feedforward off ("pd")."""
+    feedforward is on and the PD has a bandwidth, the same with feedforward off ("pd");
+    with options.mpc, the MPC's run ("mpc") against the same plant."""
     runs = {}
     if options.feedforward:
         runs["ff_pd" if options.bandwidth > 0 else "ff"] = track(
@@ -415,7 +630,28 @@ def compare(result: LoadedResult, options: TrackingOptions) -> dict[str, Trackin
         )
     if options.bandwidth > 0:
         runs["pd"] = track(result, options.with_changes(feedforward=False), "PD alone")
+    if options.mpc is not None:
+        runs["mpc"] = track(result, options, "MPC", controller="mpc")
     return runs
+
+
+def mpc_ratio(runs: dict[str, TrackingRun]) -> dict[str, float] | None:
+    """The MPC's errors over feedforward + PD's [-] (None unless both runs exist), as the
+    max over the run ("q_error", "eta_error"), from options.settle on ("*_settled"), and
+    the RMS ("*_rms"): for q the largest over the actuators of each over the largest of
+    the other; for eta the worst of the task coordinates' ratios (units differ)."""
+    if "mpc" not in runs or "ff_pd" not in runs:
+        return None
+    a, b = runs["mpc"], runs["ff_pd"]
+    out = {}
+    for key, attr in (
+        ("q_error", "q_error_max"), ("eta_error", "eta_error_max"),
+        ("q_error_settled", "q_error_settled"), ("eta_error_settled", "eta_error_settled"),
+        ("q_error_rms", "q_error_rms"), ("eta_error_rms", "eta_error_rms"),
+    ):  # fmt: skip
+        x, y = getattr(a, attr), getattr(b, attr)
+        out[key] = float(np.max(x) / np.max(y) if key.startswith("q") else np.max(x / y))
+    return out
 
 
 def error_ratio(runs: dict[str, TrackingRun]) -> dict[str, float] | None:

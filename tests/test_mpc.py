@@ -280,6 +280,10 @@ def test_cli_track_mpc(result, tmp_path, capsys):
     assert "MPC: " in text and "step time p50" in text
     bad = argv[:3] + [str(tmp_path / "bad"), "--mpc", "--horizon", "0"]
     assert main(bad) == 2, "a horizon of 0 must be an error"
+    cfg = tmp_path / "mpc.toml"
+    cfg.write_text("[mpc]\nsample_time_s = 7e-4\n")  # not a multiple of the 1 ms step
+    assert main(bad[:4] + ["--step", str(STEP), "--config", str(cfg)]) == 2
+    assert "sample_time" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
 

@@ -79,7 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("track", help="closed-loop tracking of a result in the Exudyn engine")
     p.add_argument("result", help="result directory of pmplan solve")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--config", default=None, help="TOML file: [controller], [mismatch]")
+    p.add_argument("--config", default=None, help="TOML file: [controller], [mismatch], [mpc]")
     p.add_argument("--bandwidth", type=finite_float(), default=None, help="PD bandwidth [Hz] (20)")
     p.add_argument("--damping", type=finite_float(), default=None, help="PD damping ratio [-] (1)")
     p.add_argument("--no-feedforward", action="store_true", help="PD alone")
@@ -194,7 +194,15 @@ def options_from_args(args: argparse.Namespace) -> tuple[Any, tuple[float, float
 
 def run(args: argparse.Namespace) -> int:
     from pmplan.control.solution import load_result
-    from pmplan.control.tracking import compare, error_ratio, kick, mpc_ratio, track
+    from pmplan.control.tracking import (
+        SAMPLE_TOL,
+        compare,
+        error_ratio,
+        kick,
+        mpc_ratio,
+        track,
+    )
+    from pmplan.crosscheck import step_count
     from pmplan.io.csvfile import write_csv
     from pmplan.io.output import atomic_output_dir, check_output_dir
     from pmplan.io.provenance import write_summary
@@ -206,6 +214,14 @@ def run(args: argparse.Namespace) -> int:
     if kick_spec is not None:
         kicked = dataclasses.replace(opts.mismatch, kick=kick(result.robot, *kick_spec))
         opts = opts.with_changes(mismatch=kicked)
+    if opts.mpc is not None:
+        h = result.duration / step_count(result.duration, opts.step)
+        ratio = opts.mpc.sample_time / h
+        if abs(ratio - round(ratio)) > SAMPLE_TOL * max(1.0, ratio) or round(ratio) < 1:
+            raise ConfigError(
+                args.config or "options", "sample_time", opts.mpc.sample_time,
+                f"not a multiple of the engine step {h:g} s",
+            )  # fmt: skip
     if args.no_compare or not opts.feedforward:
         label = "ff_pd" if opts.feedforward else "pd"
         runs = {label: track(result, opts, "feedforward + PD" if opts.feedforward else "PD alone")}

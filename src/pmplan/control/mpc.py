@@ -246,6 +246,10 @@ class MPC:
         self._R_bar = np.tile(np.diag(self.R), self.N)
         self._f_max_bar = None if self.f_max is None else np.tile(self.f_max, self.N)
         self._solvers: dict[int, _QPSolver] = {}
+        if self.n_soft:  # the QP sizes the plan's screening needs, built before the loop
+            i0 = o.constraint_start - 1
+            for k in range(self.K + 1):
+                self._solver(int(self.near[k + 1 + i0 : k + self.N + 1].sum()))
         self.reset()
 
     @classmethod
@@ -377,9 +381,8 @@ class MPC:
         self.row_lo = np.array(lo).T * ROW_SCALE if rows else np.zeros((k, 0))
         self.row_hi = np.array(hi).T * ROW_SCALE if rows else np.zeros((k, 0))
         margin = SCREEN_FRACTION * np.array(span) * ROW_SCALE
-        # near_lo/hi[k, r]: the plan at sample k is within the margin of row r's bound
-        self.near_lo = self.row_lo > -margin
-        self.near_hi = self.row_hi < margin
+        # near[k, r, side]: the plan at sample k is within the margin of row r's bound
+        self.near = np.stack([self.row_lo > -margin, self.row_hi < margin], axis=-1)
 
     def _riccati(self) -> None:
         """P_k: the TV-LQR cost-to-go along the plan (DARE at the end pose at rest)."""
@@ -496,17 +499,16 @@ class MPC:
     # -- the constrained path --------------------------------------------------------
     def _screened(self, k: int, r: np.ndarray | None) -> np.ndarray:
         """(stage, row, side) triples (3 columns; side 0 lower, 1 upper) of the soft rows in
-        the QP at sample k: the plan near that bound (``SCREEN_FRACTION``) at stage i + 1,
-        and those the prediction r (N, rows) (of the shifted previous solution) breaks."""
+        the QP at sample k, from stage constraint_start on: the plan near that bound
+        (``SCREEN_FRACTION``) at stage i + 1, and those the prediction r (N, rows) (of the
+        shifted previous solution) breaks."""
         N = self.N
-        sel = [np.argwhere(self.near_lo[k + 1 : k + N + 1]),
-               np.argwhere(self.near_hi[k + 1 : k + N + 1])]  # fmt: skip
+        mask = self.near[k + 1 : k + N + 1].copy()  # (N, rows, 2)
         if r is not None:
-            sel.append(np.argwhere(r < self.row_lo[k + 1 : k + N + 1] - ROW_TOL))
-            sel.append(np.argwhere(r > self.row_hi[k + 1 : k + N + 1] + ROW_TOL))
-        sides = [np.column_stack([a, np.full(len(a), j % 2)]) for j, a in enumerate(sel)]
-        trip = np.unique(np.vstack(sides), axis=0)
-        return trip[trip[:, 0] >= self.options.constraint_start - 1]
+            mask[..., 0] |= r < self.row_lo[k + 1 : k + N + 1] - ROW_TOL
+            mask[..., 1] |= r > self.row_hi[k + 1 : k + N + 1] + ROW_TOL
+        mask[: self.options.constraint_start - 1] = False
+        return np.argwhere(mask)
 
     def _row_values(self, k: int, Gam: np.ndarray, free: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The scaled soft rows' values (N, rows) of the prediction for v."""

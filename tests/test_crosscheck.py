@@ -40,18 +40,29 @@ COARSE_FORCE_TOL_REL = 1.2e-4
 #: gives 9.4e-4 and 1.6e-6 (measured 9.38e-4, 1.59e-6).
 GENALPHA_TOL_REL = 3e-3
 GENALPHA_LATE_TOL_REL = 5e-6
-#: Forward check: platform position [m] and rotation [rad] within these of the plan.
+#: Forward check: platform position [m] and rotation [rad] within these of the plan
+#: (docs/crosscheck.md's test bound, 0.1 mm and 0.1 deg; the paper preset at 0.1 ms:
+#: measured 0.0534 mm, 0.0267 deg).
 FORWARD_POS_TOL = 1e-4
 FORWARD_ANG_TOL = np.radians(0.1)
-#: The engine's platform follows the plan's eta when the sliders follow pmplan's q [m, rad].
-TRACKING_TOL = 1e-5
-#: Newton-Euler residual of slider 3 and link 3 with the engine's reactions [N, N m].
-NEWTON_EULER_TOL = 1e-3
+#: The same on the physical preset (measured 0.00408 mm, 0.000316 deg).
+FORWARD_TOL_PHYSICAL = (1e-5, np.radians(1e-3))
+#: The engine's platform pose turned into eta: off pmplan's pose by [m] (measured 1.1e-9).
+FORWARD_CLOSURE_TOL = 3e-9
+#: The engine's platform follows the plan's eta when the sliders follow pmplan's q [m, rad]:
+#: docs/crosscheck.md's "2e-6" (measured 2.12e-6 along (49), moving start 2.12e-6).
+TRACKING_TOL = 6e-6
+#: Newton-Euler residual of slider 3 and link 3 with the engine's reactions [N, N m]:
+#: docs/crosscheck.md's "to 1e-5 N, N m" (measured 8.4e-6).
+NEWTON_EULER_TOL = 3e-5
 #: Limb-3 reactions of the engine and of pmplan.analysis.reactions, fraction of the peak:
 #: docs/crosscheck.md's "to 1.6e-5 of their peaks on both presets" (measured 1.6e-5).
 REACTION_TOL_REL = 5e-5
-#: Two splits of the redundancy: actuator forces and limb-3 forces agree to this fraction.
-SPLIT_TOL_REL = 1e-5
+#: Two splits of the redundancy: actuator forces and limb-3 forces agree to this fraction
+#: of their peaks: the link split (trapezoidal) measured 8.9e-11 and 4.6e-10
+#: (docs/crosscheck.md's "1e-10 of the peak"), the plain revolute joint (genalpha) 1.18e-6
+#: and 8.5e-7 ("1.2e-6").
+SPLIT_TOL_REL = {"link": 1.5e-9, "revolute": 3.5e-6}
 #: Halving the step must divide the difference by about 4 (h^2): accepted ratio range
 #: (the forward check's drift).
 H2_RATIO = (3.0, 5.0)
@@ -227,9 +238,31 @@ def test_force_law_reads_the_slider_state(robots, preset):
 
 
 # ---------------------------------------------------------- inverse dynamics
+#: docs/crosscheck.md's table along (49) at the default step: peak |f| [N], max
+#: |f_engine - f| per actuator [N], relative to the peak; each within one unit of its last
+#: digit.
+PAPER_49_TABLE = {
+    "paper": ("267.92", ("0.00272", "0.00159", "0.00077"), 1.02e-5),
+    "physical": ("273.06", ("0.00292", "0.00172", "0.00069"), 1.07e-5),
+}
+
+
+def _stated(value: float, stated: str, what: str) -> None:
+    """value within one unit of the last digit of stated ("0.0011": 1e-4; "9.4e-5": 1e-6)."""
+    mantissa, _, exponent = stated.partition("e")
+    digits = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    unit = 10.0 ** (-digits + (int(exponent) if exponent else 0))
+    assert abs(value - float(stated)) <= unit, f"{what}: recomputed {value:.6g}, stated {stated}"
+
+
 def test_forces_agree_along_paper_trajectory(inverse, preset):
     r = inverse[preset]
     err = np.abs(r.f_engine - r.f_model)
+    peak, per_actuator, relative = PAPER_49_TABLE[preset]
+    _stated(r.peak, peak, f"{preset}: peak |f| along (49) [N]")
+    for i, stated in enumerate(per_actuator):
+        _stated(float(err[:, i].max()), stated, f"{preset}: max |f{i + 1}_engine - f{i + 1}| [N]")
+    assert abs(r.rel_max_diff - relative) <= 0.01e-5, f"{preset}: {r.rel_max_diff:.4g} of peak"
     k = np.unravel_index(np.argmax(err), err.shape)
     print(
         f"\n{preset}: max |f_engine - f| = {err.max():.3e} N = {r.rel_max_diff:.2e} of peak "
@@ -325,6 +358,14 @@ def test_limb3_reactions_close_newton_euler(robots, inverse, preset):
     assert np.abs(np.einsum("ki,ki->k", MB, v)).max() < 1e-4, "B3 moment about its axis v"
 
 
+#: Per preset: largest limb-3 force difference [N], largest limb-3 force [N], largest B3
+#: moment difference [N m], largest B3 moment [N m] (docs/crosscheck.md).
+LIMB3_FIGURES = {
+    "paper": ("0.0011", "67.2", "9.4e-5", "5.92"),
+    "physical": ("0.0011", "70.3", "1.0e-4", "6.22"),
+}
+
+
 def test_limb3_reactions_agree_with_pmplan_reactions(robots, inverse, preset):
     """P3, A3, B3 do not depend on how the redundancy is split: engine == joint_reactions."""
     from pmplan.analysis.reactions import joint_reactions
@@ -345,6 +386,14 @@ def test_limb3_reactions_agree_with_pmplan_reactions(robots, inverse, preset):
             else:
                 assert diff < 1e-9, f"{preset} {j} {what}: {lines[-1]}"
     print(f"\n{preset}: " + "; ".join(lines))
+    # docs/crosscheck.md: the largest force difference of limb 3's joints and the peak
+    # force, the B3 moment difference and the B3 peak moment [N, N m]
+    force_diff, force_peak, moment_diff, moment_peak = LIMB3_FIGURES[preset]
+    F_diff = max(np.abs(r.reactions[j][0] - W[jp][:, :3]).max() for j, jp in LIMB3.items())
+    _stated(F_diff, force_diff, f"{preset}: largest limb-3 force difference [N]")
+    _stated(max(np.abs(W[jp][:, :3]).max() for jp in LIMB3.values()), force_peak, "peak [N]")
+    _stated(float(np.abs(r.reactions["R3"][1] - W["B3"][:, 3:]).max()), moment_diff, "B3 M")
+    _stated(float(np.abs(W["B3"][:, 3:]).max()), moment_peak, f"{preset}: B3 peak moment")
 
 
 def test_split_of_the_redundancy_does_not_matter(robots):
@@ -368,12 +417,13 @@ def test_split_of_the_redundancy_does_not_matter(robots):
     for label, (sa, sb) in pairs.items():
         a = cc.engine_inverse_dynamics(robot, traj, sa)
         b = cc.engine_inverse_dynamics(robot, traj, sb)
+        tol = SPLIT_TOL_REL[sb.redundancy]
         d = np.abs(a.f_engine - b.f_engine).max() / a.peak
-        assert d < SPLIT_TOL_REL, f"{label}: forces differ by {d:.3g} of peak"
+        assert d < tol, f"{label}: forces differ by {d:.3g} of peak"
         for j in LIMB3:
             F = np.abs(a.reactions[j][0] - b.reactions[j][0]).max()
             F /= np.abs(a.reactions[j][0]).max()
-            assert F < SPLIT_TOL_REL, f"{label}: {j} force differs by {F:.3g} of its peak"
+            assert F < tol, f"{label}: {j} force differs by {F:.3g} of its peak"
 
 
 # ------------------------------------------------- along the planner's solution
@@ -384,11 +434,13 @@ MIN_FORCE = ROOT / "problems" / "paper_min_force.toml"
 #: rougher motion than (49); at 1.25 ms the difference is 9e-5 of peak, here 2e-5.
 MIN_FORCE_STEP = 6.25e-4
 #: Along it, the engine's platform drifts from eta by the index-2 position drift, O(h^2):
-#: 1.1e-5 at 0.625 ms (4.5e-5 at 1.25 ms) [m, rad]; the bound leaves room for new solutions.
-MIN_FORCE_TRACKING_TOL = 1e-4
+#: docs/crosscheck.md's 7.8e-7 at 0.625 ms (measured 7.80e-7; 3.1e-6 at 1.25 ms) [m, rad].
+MIN_FORCE_TRACKING_TOL = 2.5e-6
 #: Forces along it at MIN_FORCE_STEP, fraction of the peak: docs/crosscheck.md's 4.13e-6
 #: (paper) and 4.40e-6 (physical); measured 4.12e-6 and 4.40e-6.
 MIN_FORCE_TOL_REL = 1.3e-5
+#: The solution's peak |f| on each preset's engine grid [N] (docs/crosscheck.md).
+MIN_FORCE_PEAK = {"paper": "265.2", "physical": "265.4"}
 
 
 @pytest.fixture(scope="module")
@@ -414,8 +466,14 @@ def test_forces_agree_along_min_force_solution(robots, preset, min_force_traject
     assert r.rel_max_diff < MIN_FORCE_TOL_REL, (
         f"{preset}: forces differ by {err.max():.3g} N at t={r.t[k[0]]:.4f} s, f{k[1] + 1}"
     )
+    _stated(r.peak, MIN_FORCE_PEAK[preset], f"{preset}: peak |f| along paper_min_force [N]")
     dev = np.abs(r.eta_engine - r.eta_plan).max()
     assert dev < MIN_FORCE_TRACKING_TOL, f"{preset}: engine eta deviates by {dev:.3g}"
+    coarse = cc.engine_inverse_dynamics(
+        robots[preset], min_force_trajectory, cc.EngineSettings(step=2 * MIN_FORCE_STEP)
+    )
+    ratio = coarse.rel_max_diff / r.rel_max_diff  # docs/crosscheck.md: 4.0 (measured 3.98)
+    assert INVERSE_H2_RATIO[0] < ratio < INVERSE_H2_RATIO[1], f"{preset}: ratio {ratio:.3g}"
 
 
 @pytest.mark.slow
@@ -476,11 +534,14 @@ def test_forward_check_follows_plan(robots, preset):
         f"\n{preset}: forward drift {1e3 * r.max_pos_error:.4f} mm, "
         f"{np.degrees(r.max_ang_error):.4f} deg (h = {r.settings.step} s)"
     )
-    assert r.max_pos_error < FORWARD_POS_TOL, f"{preset}: drift {r.max_pos_error * 1e3:.4f} mm"
-    assert r.max_ang_error < FORWARD_ANG_TOL, (
-        f"{preset}: drift {np.degrees(r.max_ang_error):.4f} deg"
+    pos_tol, ang_tol = (
+        (FORWARD_POS_TOL, FORWARD_ANG_TOL) if preset == "paper" else FORWARD_TOL_PHYSICAL
     )
-    assert r.closure.max() < 1e-6, f"loop closure: platform {r.closure.max():.3g} off pmplan's"
+    assert r.max_pos_error < pos_tol, f"{preset}: drift {r.max_pos_error * 1e3:.4f} mm"
+    assert r.max_ang_error < ang_tol, f"{preset}: drift {np.degrees(r.max_ang_error):.4f} deg"
+    assert r.closure.max() < FORWARD_CLOSURE_TOL, (
+        f"loop closure: platform {r.closure.max():.3g} m off pmplan's"
+    )
 
 
 @pytest.mark.slow

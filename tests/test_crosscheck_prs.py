@@ -36,17 +36,23 @@ FORCE_TOL_REL = 3e-5
 #: Halving the step divides the difference by about 4 (h^2): docs/crosscheck.md's "3.99
 #: per halving" (measured 3.989).
 H2_RATIO = (3.9, 4.1)
-#: The engine's platform follows pmplan's eta (and its parasitic motion) [m, rad].
-TRACKING_TOL = 1e-5
+#: The engine's platform follows pmplan's eta [m, rad]: docs/crosscheck.md's 7.6e-7
+#: (measured 7.59e-7).
+TRACKING_TOL = 2.5e-6
 #: Engine joint reactions against pmplan's (Newton-Euler of the declared joints), as a
 #: fraction of each joint's peak force or moment (a joint that carries none: exactly 0):
 #: docs/crosscheck.md's 1.2e-5 of the peak force and 4.4e-5 of the peak moment (measured
 #: 1.23e-5, R2, and 4.3e-5, P1).
 REACTION_FORCE_TOL_REL = 3e-5
 REACTION_MOMENT_TOL_REL = 1e-4
-#: Forward check (h = 0.1 ms): platform position [m] and rotation [rad] within these.
-FORWARD_POS_TOL = 1e-6
-FORWARD_ANG_TOL = 1e-5
+#: Forward check (h = 0.1 ms): platform position [m] and rotation [rad] within these:
+#: docs/crosscheck.md's 1.7e-8 m and 2.6e-6 rad (measured 1.66e-8 m, 2.58e-6 rad).
+FORWARD_POS_TOL = 5e-8
+FORWARD_ANG_TOL = 8e-6
+#: docs/crosscheck.md's peak |f| [N] and max |f_engine - f| per actuator [N] at 1.25 ms,
+#: each within one unit of its last digit.
+PEAK = "28.52"
+DIFF_PER_ACTUATOR = ("0.00024", "0.00036", "0.00024")
 
 
 @pytest.fixture(scope="module")
@@ -102,6 +108,10 @@ def test_forces_agree_and_converge_as_h2(inverse):
     )
     assert H2_RATIO[0] < ratio < H2_RATIO[1], f"not h^2: ratio {ratio:.3f}"
     assert fine.f_engine.shape == (fine.t.size, 3) and np.isclose(fine.t[-1], DURATION)
+    assert abs(fine.peak - float(PEAK)) <= 0.01, f"peak |f| {fine.peak:.4g} N, stated {PEAK}"
+    diff = np.abs(fine.f_engine - fine.f_model).max(axis=0)
+    for i, stated in enumerate(DIFF_PER_ACTUATOR):
+        assert abs(diff[i] - float(stated)) <= 1e-5, f"f{i + 1}: {diff[i]:.3g} N, stated {stated}"
 
 
 def test_engine_platform_follows_the_plan(inverse):

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import time
 import warnings
 from pathlib import Path
 
@@ -50,9 +51,12 @@ def main() -> None:
     print(fmt.format(*head))
     print(fmt.format(*units))
     rows = {}
+    warm_up: dict[tuple[int, str], float] = {}
     for n in (100, 1000):
         for name, opts in CONFIGS.items():
+            t0 = time.perf_counter()
             retime(robot, path, limits, n, **opts)  # warm-up: builds (and compiles) once
+            warm_up[(n, name)] = time.perf_counter() - t0
             runs = [retime(robot, path, limits, n, **opts) for _ in range(args.repeats)]
             med = {k: statistics.median(r.timings[k] for r in runs) for k in runs[0].timings}
             solve = med["model"] + med["toppra"]
@@ -70,6 +74,16 @@ def main() -> None:
                 )
             )
     print(f"duration: {1e3 * runs[0].duration:.3f} ms at {n} gridpoints (all configs agree)")
+    print(
+        f"first call with JIT (builds and compiles): {warm_up[(100, 'batched+jit')]:.2f} s, "
+        f"without: {warm_up[(100, 'batched')]:.2f} s"
+    )
+    for n in (100, 1000):
+        med = rows[(n, "batched")]
+        print(
+            f"{n} gridpoints, batched: pose check {1e3 * med['pose_check']:.1f} ms, "
+            f"dense-grid verification {1e3 * med['verify']:.1f} ms"
+        )
     for n in (100, 1000):
         b, p = rows[(n, "batched")], rows[(n, "per point")]
         j = rows[(n, "batched+jit")]

@@ -256,6 +256,55 @@ def test_duration_converges_in_gridpoints_to_the_phase_plane_optimum(robot, line
     assert err[-1] < TOL_CONVERGED, f"800 gridpoints: {100 * err[-1]:.3f} % from {reference} s"
 
 
+#: docs/retime.md's convergence table: toppra's duration along the line at each number of
+#: gridpoints (samples=201, no check) [ms], each within one unit of its last digit.
+CONVERGENCE_MS = {50: "162.665", 100: "160.244", 200: "158.935", 400: "158.238",
+                  800: "157.871", 1600: "157.680"}  # fmt: skip
+#: Its table at 200 gridpoints: peak |f_i| [N], peak |q_i_d| [m/s], and the switch from
+#: acceleration to braking (s [-], t [ms]).
+PEAK_F_200 = ("300.0", "242.1", "196.8")
+PEAK_QD_200 = ("2.69", "0.75", "0.38")
+SWITCH_200 = ("0.82", "142.9")
+#: The curved path of notebook 05 at |f_i| <= 300 N, |q_i_d| <= 1 m/s, 500 gridpoints:
+#: duration [ms] and each active limit's share of the time [%].
+CURVE_MS = "136.4"
+CURVE_SHARES = {"f1": "61", "q1_d": "23", "q3_d": "11", "f3": "5"}
+
+
+def _stated(value: float, stated: str, what: str) -> None:
+    unit = 10.0 ** -(len(stated.split(".")[1]) if "." in stated else 0)
+    assert abs(value - float(stated)) <= unit, f"{what}: recomputed {value:.6g}, stated {stated}"
+
+
+def test_retime_md_figures(robot, line, curve, paper_result):
+    """docs/retime.md's convergence table, its Richardson estimate, the table of the
+    paper's path at 200 gridpoints and the curved path's figures."""
+    ms = 1e3
+    T = {
+        n: retime(robot, line, {"f_max": F_MAX}, n, samples=201, check=False).duration
+        for n in CONVERGENCE_MS
+    }
+    for n, stated in CONVERGENCE_MS.items():
+        _stated(ms * T[n], stated, f"duration at {n} gridpoints [ms]")
+    _stated(ms * (2 * T[1600] - T[800]), "157.49", "Richardson 2T(1600) - T(800) [ms]")
+    tr = paper_result.trajectory
+    f = np.column_stack([tr.extra[f"f{i + 1}"] for i in range(robot.m)])
+    q_d = np.column_stack([tr.extra[f"q{i + 1}_d"] for i in range(robot.m)])
+    for i in range(robot.m):
+        _stated(float(np.abs(f[:, i]).max()), PEAK_F_200[i], f"peak |f{i + 1}| [N]")
+        _stated(float(np.abs(q_d[:, i]).max()), PEAK_QD_200[i], f"peak |q{i + 1}_d| [m/s]")
+    k = int(np.argmax(tr.extra["s_dd"] < 0))  # the first braking sample
+    _stated(float(tr.extra["s"][k]), SWITCH_200[0], "s at the switch")
+    _stated(ms * float(tr.t[k]), SWITCH_200[1], "t at the switch [ms]")
+    assert np.all(f[:k, 0] < 0) and np.all(f[k:, 0] > 0), "f1 not -f_max, then +f_max"
+    assert paper_result.active_fraction()["f1"] > 0.99, "f1 is not the active limit throughout"
+    r = retime(robot, curve, {"f_max": F_MAX, "q_d_max": 1.0}, gridpoints=500)
+    _stated(ms * r.duration, CURVE_MS, "the curved path's duration [ms]")
+    shares = r.active_fraction()
+    for name, stated in CURVE_SHARES.items():
+        _stated(100 * shares[name], stated, f"share of {name} active [%]")
+
+
 def test_trajectory_path_gives_the_line_duration(robot, line, paper_result):
     path = GeometricPath.from_trajectory(paper_trajectory(201), by="arclength")
     r = retime(robot, path, {"f_max": F_MAX}, gridpoints=200)
@@ -299,12 +348,20 @@ def test_retime_command_writes_the_solve_columns(tmp_path):
 
 #: The min-time OCP on the same path and toppra agree within this (the issue's 1 %).
 TOL_PLANNER = 1e-2
-#: Collocation intervals of the path-constrained OCP (measured: 158.31 ms at 200 intervals,
-#: 0.33 % above toppra's 157.80 ms at 1000 gridpoints; 4 s).
+#: Collocation intervals of the path-constrained OCP (measured: 158.28 ms at 200 intervals,
+#: 0.30 % above toppra's 157.80 ms at 1000 gridpoints; 4 s).
 PLANNER_INTERVALS = 200
 #: Largest dense-grid limit violation accepted from the free-path OCP [-] (see the test).
 FREE_PATH_OVERSHOOT = 1e-2
 IPOPT_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: docs/retime.md's table: the OCP on the path per number of intervals [ms], the free-path
+#: OCP at the file's 50 intervals [ms] and its dense-grid overshoot [% of f_max].
+PLANNER_MS = {50: "160.74", 100: "159.09", 200: "158.28"}
+FREE_PATH_MS = "149.39"
+FREE_PATH_OVERSHOOT_PCT = "0.72"
+#: Their differences to toppra at 1000 gridpoints [%] (the free path's: to one digit).
+PLANNER_VS_TOPPRA_PCT = {50: "1.87", 100: "0.82", 200: "0.30"}
+FREE_VS_TOPPRA_PCT = "-5.3"
 
 
 @pytest.mark.slow  # a full solve (kept under 10 min for the fast suite; CI runs slow)
@@ -328,13 +385,28 @@ def test_planner_on_the_same_path_agrees_and_the_free_path_is_no_slower():
     assert rel < TOL_PLANNER, (
         f"OCP on the path: {on_path.duration:.6f} s vs toppra {toppra_T:.6f} s ({100 * rel:.2f} %)"
     )
+    # docs/retime.md's table: the OCP on the path at 50, 100 and 200 intervals [ms]
+    _stated(1e3 * on_path.duration, PLANNER_MS[PLANNER_INTERVALS], "OCP on the path [ms]")
+    _stated(100 * rel, PLANNER_VS_TOPPRA_PCT[PLANNER_INTERVALS], "OCP on the path vs toppra [%]")
+    for n in (50, 100):
+        coarse = solve(
+            dataclasses.replace(
+                base, transcription=dataclasses.replace(base.transcription, intervals=n)
+            )
+        )
+        _stated(1e3 * coarse.duration, PLANNER_MS[n], f"OCP on the path, {n} intervals [ms]")
+        pct = 100 * (coarse.duration / toppra_T - 1)
+        _stated(pct, PLANNER_VS_TOPPRA_PCT[n], f"{n} intervals vs toppra [%]")
     # The free path: its own verification may flag a force overshoot between collocation
-    # points of a fraction of a percent (measured 0.71 % at 50 intervals); such an overshoot
+    # points of a fraction of a percent (measured 0.72 % at 50 intervals); such an overshoot
     # buys at most about half as much time, far less than the margin asserted here.
     free = solve(dataclasses.replace(base, path=None), raise_on_failure=False)
     assert free.status in IPOPT_OK, f"free-path OCP failed: {free.status}"
     overshoot = free.verification.max_limit_violation
     assert overshoot <= FREE_PATH_OVERSHOOT, f"free-path OCP exceeds a limit by {overshoot:.4f}"
+    _stated(1e3 * free.duration, FREE_PATH_MS, "the free-path OCP [ms]")
+    _stated(100 * overshoot, FREE_PATH_OVERSHOOT_PCT, "the free path's overshoot [%]")
+    _stated(100 * (free.duration / toppra_T - 1), FREE_VS_TOPPRA_PCT, "free path vs toppra [%]")
     assert free.duration * (1 + FREE_PATH_OVERSHOOT) <= toppra_T, (
         f"the free path ({free.duration:.6f} s) is not faster than the retimed line "
         f"({toppra_T:.6f} s) by more than its overshoot {overshoot:.4f} could explain"

@@ -21,8 +21,18 @@ from pmplan.model.presets import preset_path
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
-#: The derived model against the 2PUR-PSR's hand-derived one (relative to the largest value).
-DERIVED_RTOL = 1e-10
+#: The derived model against the 2PUR-PSR's hand-derived one (relative to the largest
+#: value): measured 1.9e-16 over every quantity (docs/mechanisms.md); the 3-PRS's derived
+#: NOC blocks by eq. (41) against its inverse dynamics: measured 4.5e-16 (f), 2.1e-17.
+DERIVED_RTOL = 1e-15
+#: docs/mechanisms.md's table of the shipped 3-PRS problems, each figure within one unit
+#: of its last digit: prs_min_force's integral of f^T f [N^2 s] and peak |f| [N]; the
+#: durations of prs_min_time and prs_path_time_optimal [s]; TOPP-RA's on the path [ms] and
+#: how far below the collocation plan it lies [%].
+PRS_MIN_FORCE = ("781.25", "30.7")
+PRS_DURATION = {"prs_min_time": "0.1539", "prs_path_time_optimal": "0.1502"}
+PRS_RETIME_MS = "147.16"
+PRS_RETIME_BELOW_PCT = "2"
 #: The independent 3-PRS: parasitic motion by Newton's method and q [m]; forces by
 #: finite-difference virtual power (its stencils' error is about 1e-9 N here).
 Q_ATOL = 1e-9
@@ -85,8 +95,14 @@ def test_derived_noc_matrices_give_the_inverse_dynamics():
     J_q = np.asarray(robot.fn.maps(eta=eta, eta_d=eta_d)["J_q"])
     lhs = T.T @ (M @ (T @ eta_dd + T_d @ eta_d) + W @ T @ eta_d - G @ g.ravel())
     f = np.linalg.solve(J_q.T, lhs)
-    assert rel(f, robot.actuation_forces(eta, eta_d, eta_dd)) <= 1e-10
-    assert rel(T.T @ w, J_q.T) <= 1e-10, "T^T w_CS != J_q^T"
+    assert rel(f, robot.actuation_forces(eta, eta_d, eta_dd)) <= DERIVED_RTOL
+    assert rel(T.T @ w, J_q.T) <= DERIVED_RTOL, "T^T w_CS != J_q^T"
+
+
+def _stated(value: float, stated: str, what: str) -> None:
+    """value within one unit of the last digit of the figure as docs/mechanisms.md writes it."""
+    unit = 10.0 ** -(len(stated.split(".")[1]) if "." in stated else 0)
+    assert abs(value - float(stated)) <= unit, f"{what}: recomputed {value:.6g}, stated {stated}"
 
 
 # ------------------------------------------------------------------------ the 3-PRS
@@ -207,6 +223,7 @@ def test_3prs_minimum_time_plan_is_verified_and_rides_its_force_bound():
     f_max = float(problem.limits.f_max[0])
     peak = float(result.peak_forces.max())
     assert abs(peak - f_max) <= 5e-3 * f_max, f"peak |f| {peak} N does not ride f_max {f_max} N"
+    _stated(result.duration, PRS_DURATION["prs_min_time"], "prs_min_time: duration [s]")
     assert list(result.trajectory.extra)[:3] == ["x", "y", "psi"], list(result.trajectory.extra)
 
 
@@ -302,6 +319,11 @@ def test_shipped_3prs_problems_are_verified_on_the_dense_grid(name):
     assert ver.max_limit_violation <= problem.verify.limit_tol, ver
     # The NLP's force polynomial against the model on the dense grid, asserted directly.
     assert ver.force_difference_rel <= problem.verify.force_tol, ver
+    if name == "prs_min_force":
+        _stated(result.force_l2, PRS_MIN_FORCE[0], f"{name}: integral of f^T f [N^2 s]")
+        _stated(float(result.peak_forces.max()), PRS_MIN_FORCE[1], f"{name}: peak |f| [N]")
+    else:
+        _stated(result.duration, PRS_DURATION[name], f"{name}: duration [s]")
 
 
 def test_retiming_the_3prs_path_rides_f_max_and_matches_the_planner():
@@ -315,3 +337,7 @@ def test_retiming_the_3prs_path_rides_f_max_and_matches_the_planner():
     planned = solve(problem)
     assert timed.duration <= planned.duration * (1 + 2e-3), (timed.duration, planned.duration)
     assert timed.duration >= planned.duration * 0.97, (timed.duration, planned.duration)
+    _stated(1e3 * timed.duration, PRS_RETIME_MS, "TOPP-RA's duration on the 3-PRS path [ms]")
+    below = 100 * (1 - timed.duration / planned.duration)
+    _stated(below, PRS_RETIME_BELOW_PCT, "TOPP-RA below the collocation plan [%]")
+    assert timed.active_fraction()["f2"] > 0.99, "actuator 2 is not at f_max throughout"

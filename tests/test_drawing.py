@@ -330,3 +330,31 @@ def test_update_mechanism_equals_a_fresh_drawing(robot):
                 )
     assert len(ax_moved.collections) == len(ax_fresh.collections), "arrows pile up"
     plt.close(fig)
+
+
+#: docs/drawing.md's still at the peak |f1| along (49) (501 samples, as
+#: docs/make_drawing_figures.py): t [s], f [N], q [mm], parasitic x, y [mm].
+STILL_T = "0.048"
+STILL_F = ("-267.9", "199.0", "-26.1")
+STILL_Q_MM = ("125.41", "-108.53", "121.89")
+STILL_XY_MM = ("-3.55", "7.22")
+
+
+def test_still_figures_of_drawing_md(robot):
+    """The figures docs/drawing.md quotes for its drawing, each within one unit of its
+    last digit."""
+
+    def stated(value: float, text: str, what: str) -> None:
+        unit = 10.0 ** -len(text.split(".")[1])
+        assert abs(value - float(text)) <= unit, f"{what}: {value:.6g}, stated {text}"
+
+    tr = paper_trajectory(501)
+    f = robot.actuation_forces(tr.eta, tr.eta_d, tr.eta_dd)
+    k = int(np.argmax(np.abs(f[:, 0])))
+    geom = mechanism_geometry(robot, tr.eta[k], f=f[k])
+    stated(float(tr.t[k]), STILL_T, "time of the peak |f1| [s]")
+    for i in range(robot.m):
+        stated(float(f[k, i]), STILL_F[i], f"f{i + 1} [N]")
+        stated(float(geom.q[i] * MM), STILL_Q_MM[i], f"q{i + 1} [mm]")
+    for v, text, name in zip(geom.parasitic_xy, STILL_XY_MM, "xy", strict=True):
+        stated(float(v) * MM, text, f"parasitic {name} [mm]")

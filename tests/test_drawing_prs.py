@@ -141,6 +141,10 @@ def test_workspace_edges_are_platform_points_of_the_box(robot):
     for eta in corners:
         P = robot.inverse_kinematics(eta).position
         assert np.min(np.linalg.norm(ends - P, axis=1)) < TOL_POS, f"corner {eta} not drawn"
+    # docs/drawing.md: on its edges |x| <= 4.4 mm, |y| <= 2.2 mm (one unit of the last digit)
+    for axis, stated in ((0, 4.4e-3), (1, 2.2e-3)):
+        extent = float(np.abs(geom.workspace[..., axis]).max())
+        assert abs(extent - stated) <= 1e-4, f"edges reach |{'xy'[axis]}| = {extent:.4g} m"
 
 
 def test_artists_and_their_update(robot):

@@ -3,7 +3,7 @@
 It is a ``Limit`` subclass in this file and one registry line; nothing in src/ knows
 it. A problem file with ``[limits] power_max = ...`` then reads, validates, solves and
 verifies. The minimum-time plan of the paper's poses with |f_i| <= 300 N needs a peak
-power of about 690 / 230 / 100 W; with power_max = 150 W the bound binds, the plan is
+power of about 800 W (actuator 1); with power_max = 150 W the bound binds, the plan is
 slower, and the power recomputed from the result's trajectory columns (and from the
 model on its eta columns) holds the bound and rides it.
 """
@@ -31,6 +31,14 @@ P_MAX = 150.0
 INTERVALS = 40
 #: Usage |q_d f| / P_max the plan must reach somewhere for the bound to count as active.
 RIDES = 0.99
+#: docs/limits.md: the minimum-time plan without the bound needs a peak power of "about
+#: 800 W" on actuator 1, the one riding its force bound (measured 803 W; held to 10 W; the
+#: other actuators' peaks depend on which of the many minimum-time plans the solver
+#: returns), and at 20 intervals the bounded plan's power exceeds the bound between the
+#: points by 1.1 % (held to 0.1 %).
+FREE_PEAK_POWER_1 = 800.0
+FREE_PEAK_POWER_TOL = 10.0
+OVERSHOOT_AT_20_PCT = 1.1
 
 
 class PowerLimit(Limit):
@@ -117,6 +125,8 @@ def test_power_limit_solves_verifies_and_rides_the_bound(tmp_path: Path) -> None
     free_power = np.abs(column_block(free.trajectory.extra, "q", "_d"))
     free_power = free_power * np.abs(column_block(free.trajectory.extra, "f"))
     assert free_power.max() > 2 * P_MAX, "the test needs a plan whose power exceeds the bound"
+    peak = float(free_power[:, 0].max())
+    assert abs(peak - FREE_PEAK_POWER_1) <= FREE_PEAK_POWER_TOL, f"free plan: peak power {peak} W"
     assert power.max() <= P_MAX * (1 + tol), f"peak power {power.max(axis=0)} W > {P_MAX} W"
     assert power.max() >= RIDES * P_MAX, f"the bound is not active: peak {power.max()} W"
     assert result.duration > free.duration, (
@@ -132,3 +142,14 @@ def test_power_limit_solves_verifies_and_rides_the_bound(tmp_path: Path) -> None
     assert model_power.max() <= P_MAX * (1 + tol), (
         f"peak power by the model {model_power.max(axis=0)} W exceeds {P_MAX} W"
     )
+
+
+@pytest.mark.slow
+def test_power_limit_at_20_intervals_overshoots_between_the_points(tmp_path: Path) -> None:
+    """Why the test above uses 40 intervals: at 20, the power between the collocation
+    points exceeds the bound by OVERSHOOT_AT_20_PCT (docs/limits.md)."""
+    path = _problem_file(tmp_path, P_MAX, "power_20")
+    path.write_text(path.read_text().replace(f"intervals = {INTERVALS}", "intervals = 20"))
+    result = solve(load_problem(path), raise_on_failure=False)
+    overshoot = 100 * result.verification.violations["power_max"]
+    assert abs(overshoot - OVERSHOOT_AT_20_PCT) <= 0.1, f"overshoot at 20 intervals {overshoot} %"

@@ -47,6 +47,8 @@ MS = 1e3
 PEAK_TIME = ("0.048", "0.052", "0.028")
 STATIC_SIGNED = ("-247.6", "184.2", "-25.9")
 PEAK_PHYSICAL = ("273.1", "200.8", "26.3")
+#: The physical preset's peaks less the paper preset's [N].
+PHYSICAL_MINUS_PAPER = ("5.1", "1.7", "-0.9")
 #: Its account of the difference: peaks with massless links and sliders, with g = 0, and
 #: along (49) with the sign of phi reversed [N]; with theta reversed (49) crosses the
 #: type-II singular surface, forces above this [N] at SAMPLES samples.
@@ -165,6 +167,8 @@ def test_model_md_force_table_and_account(paper: pmplan.Robot) -> None:
         _holds(float(tr.t[k]), PEAK_TIME[i], f"time of the peak |f{i + 1}| [s]")
         _holds(float(f_static[i]), STATIC_SIGNED[i], f"static f{i + 1} at t = 0 [N]")
         _holds(float(np.abs(f_physical[:, i]).max()), PEAK_PHYSICAL[i], f"physical |f{i + 1}|")
+        shift = float(np.abs(f_physical[:, i]).max() - np.abs(f[:, i]).max())
+        _holds(shift, PHYSICAL_MINUS_PAPER[i], f"physical less paper peak {i + 1} [N]")
         _holds(float(np.abs(f_massless[:, i]).max()), PEAK_MASSLESS_LINKS[i], f"massless f{i + 1}")
         _holds(float(np.abs(f_no_gravity[:, i]).max()), PEAK_NO_GRAVITY[i], f"g = 0: f{i + 1}")
         _holds(float(np.abs(f_phi[:, i]).max()), PEAK_PHI_REVERSED[i], f"-phi: f{i + 1}")

@@ -23,7 +23,9 @@ a start kick of 0.1 mm on z and 0.1 deg on theta and phi. Printed:
   drive would.
 
 Timings are of one Python thread on a machine that other jobs may share: the load
-average is printed before and after.
+average is printed before and after. The benchmark runs BLAS on one thread
+(OPENBLAS_NUM_THREADS=1 unless set): with OpenBLAS's own threads, a small
+multi-right-hand-side solve now and then waits milliseconds for a second thread.
 """
 
 from __future__ import annotations
@@ -36,7 +38,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: one core, no BLAS threads
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
@@ -126,7 +130,10 @@ def main() -> None:
     ap.add_argument("--result", default=None, help="result directory (default: solve PROBLEM)")
     ap.add_argument("--repeat", type=int, default=3, help="replays of the step timings")
     args = ap.parse_args()
-    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared with other jobs)")
+    print(
+        f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared with other jobs); "
+        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         d = args.result
         if d is None:
@@ -158,15 +165,17 @@ def main() -> None:
         st = mpc_run.mpc or {}
         print(
             f"\n== MPC in the run: {st['steps']} steps, {st['closed_form_steps']} closed form, "
-            f"{st['qp_steps']} QP ({st['qp_failed_steps']} not solved), "
+            f"{st['warm_steps']} warm-started QP, {st['qp_steps']} DAQP "
+            f"({st['qp_failed_steps']} not solved), "
             f"{st['saturated_steps']} saturated, {st['softened_steps']} softened"
         )
         steps = mpc_run.mpc_steps or {}
         print(f"  step time (wall): {ms(percentiles(steps['step_time']))}")
         print(f"  step time (CPU):  {ms(percentiles(steps['cpu_time']))}")
-        qp = steps["qp"] > 0
-        if qp.any():
-            print(f"  QP steps only (CPU): {ms(percentiles(steps['cpu_time'][qp]))}")
+        for code, label in ((1, "warm-started QP"), (2, "DAQP")):
+            sel = steps["path"] == code
+            if sel.any():
+                print(f"  {label} steps only (CPU): {ms(percentiles(steps['cpu_time'][sel]))}")
         # the run's measured states at the samples, replayed outside the engine
         Ts = mpc_run.mpc["sample_time_s"] if mpc_run.mpc else 1e-3
         idx = np.searchsorted(mpc_run.t, steps["t"] - 1e-12)

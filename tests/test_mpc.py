@@ -33,9 +33,11 @@ RK4_STEPS = 20
 #: v = 0 [-]; a bound counts as active within BOUND_ACTIVE [N].
 KKT_TOL_REL = 1e-6
 BOUND_ACTIVE = 1e-6
-#: Tight force limit [N] for the constrained-QP checks, and the start error [m or rad].
+#: Tight force limit [N] for the constrained-QP checks, the start error [m or rad], and
+#: the steps checked from there.
 F_TIGHT = 260.0
 START_ERROR = 2e-3
+WARM_STEPS = 30
 #: The box check: the lower z bound raised above the plan's start [m]; after SETTLE_STEPS
 #: the state is inside to BOX_TOL [m], while the unconstrained MPC stays outside by more.
 BOX_RAISE = 3e-3
@@ -143,37 +145,56 @@ def test_on_the_plan_the_command_is_the_plans_force(result):
     assert all(i.path == "closed_form" and not i.saturated for i in infos)
 
 
-def test_force_limit_is_a_bound_of_the_qp(result):
-    """From a large start error under a tight limit the QP's solution satisfies the
-    optimality conditions of the bound-constrained QP and the limit, unclipped."""
-    ctl = MPC.from_result(
-        result, MPCOptions(f_max=F_TIGHT, box=False, strokes=False, observer_gain=0.0)
-    )
-    n = ctl.n
-    x0 = np.zeros(2 * n)
-    x0[0] = START_ERROR
-    k = 10
+def _assert_bound_qp_optimum(ctl: MPC, k: int, x0: np.ndarray, what: str) -> bool:
+    """ctl.v (the step's solution at sample k from x0) satisfies the optimality conditions
+    of the bound-constrained QP (no soft rows); whether a bound is active."""
     Gam, free, H, g = ctl.condense(k, x0)
     _, lb, ub = ctl.force_bounds(k)
     assert lb is not None and ub is not None
-    v_free = -np.linalg.solve(H, g)
-    assert np.any(v_free < lb) or np.any(v_free > ub), "the limit should bind here"
-    dq = ctl.T[k] @ x0
-    f, info = ctl.step(k * ctl.options.sample_time, ctl.q_ref[k] + dq[:n],
-                       ctl.q_d_ref[k] + dq[n:])  # fmt: skip
-    assert info.path == "qp" and info.qp_status == "solved", info
-    assert not info.saturated, "the QP's command needed clipping"
-    assert np.all(np.abs(f) <= F_TIGHT), f"command {f} beyond {F_TIGHT} N"
     v = ctl.v
     grad = H @ v + g
     scale = np.abs(g).max()
     at_lo, at_hi = v <= lb + BOUND_ACTIVE, v >= ub - BOUND_ACTIVE
-    assert np.all(v >= lb - BOUND_ACTIVE) and np.all(v <= ub + BOUND_ACTIVE), "bound broken"
+    assert np.all(v >= lb - BOUND_ACTIVE) and np.all(v <= ub + BOUND_ACTIVE), (
+        f"{what}: bound broken"
+    )
     inside = ~(at_lo | at_hi)
-    assert np.abs(grad[inside]).max() <= KKT_TOL_REL * scale, "not stationary off the bounds"
-    assert np.all(grad[at_lo] >= -KKT_TOL_REL * scale), "a lower bound pulls the wrong way"
-    assert np.all(grad[at_hi] <= KKT_TOL_REL * scale), "an upper bound pulls the wrong way"
-    assert at_lo.any() or at_hi.any(), "no bound active"
+    assert np.abs(grad[inside]).max() <= KKT_TOL_REL * scale, f"{what}: not stationary"
+    assert np.all(grad[at_lo] >= -KKT_TOL_REL * scale), f"{what}: a lower bound pulls wrong"
+    assert np.all(grad[at_hi] <= KKT_TOL_REL * scale), f"{what}: an upper bound pulls wrong"
+    return bool(at_lo.any() or at_hi.any())
+
+
+def test_force_limit_is_a_bound_of_the_qp(result):
+    """From a large start error under a tight limit, every step's solution satisfies the
+    optimality conditions of the bound-constrained QP and the limit, unclipped: the first
+    by DAQP, later ones warm-started on the shifted active set."""
+    ctl = MPC.from_result(
+        result, MPCOptions(f_max=F_TIGHT, box=False, strokes=False, observer_gain=0.0)
+    )
+    n = ctl.n
+    x = np.zeros(2 * ctl.n)
+    x[0] = START_ERROR
+    k0 = 10
+    Gam, free, H, g = ctl.condense(k0, x)
+    _, lb, ub = ctl.force_bounds(k0)
+    assert lb is not None and ub is not None
+    v_free = -np.linalg.solve(H, g)
+    assert np.any(v_free < lb) or np.any(v_free > ub), "the limit should bind here"
+    paths = []
+    for k in range(k0, k0 + WARM_STEPS):
+        dq = ctl.T[k] @ x
+        f, info = ctl.step(k * ctl.options.sample_time, ctl.q_ref[k] + dq[:n],
+                           ctl.q_d_ref[k] + dq[n:])  # fmt: skip
+        assert info.qp_status in ("", "solved") and not info.saturated, info
+        assert np.all(np.abs(f) <= F_TIGHT), f"command {f} beyond {F_TIGHT} N"
+        if info.path != "closed_form":
+            _assert_bound_qp_optimum(ctl, k, x, f"sample {k} ({info.path})")
+        paths.append(info.path)
+        x = ctl.A[k] @ x + ctl.B[k] @ (f - ctl.f_bar[k])
+    assert paths[0] == "qp", f"the first constrained step is DAQP's, not {paths[0]}"
+    assert "warm" in paths, f"no step was warm-started: {paths}"
+    print(f"\npaths: {''.join(p[0] for p in paths)}")
 
 
 def test_a_bad_qp_solution_is_clipped_and_reported(result, monkeypatch):
@@ -216,7 +237,7 @@ def test_the_box_is_a_constraint(result):
     below = lower[0] - z_b[sel].min()
     assert below <= BOX_TOL, f"z below the box by {below:.3g} m"
     assert np.all(z_f[sel] < lower[0] - 10 * BOX_TOL), "without the box the MPC should follow"
-    assert any(i.path == "qp" for i in infos), "the box never reached the QP"
+    assert any(i.path != "closed_form" for i in infos), "the box never reached the QP"
 
 
 def test_options_are_checked(result):
@@ -273,6 +294,8 @@ def test_cli_track_mpc(result, tmp_path, capsys):
     assert "start kick" in summary["mismatch"] and summary["mpc_over_ff_pd_error_ratio"]
     steps = read_csv(out / "mpc_steps.csv")
     assert len(steps["t"]) == run["mpc"]["steps"]
+    st = run["mpc"]
+    assert st["closed_form_steps"] + st["warm_steps"] + st["qp_steps"] == st["steps"]
     assert np.abs(np.column_stack([steps[f"f{i}"] for i in (1, 2, 3)])).max() <= 300.0
     for name in ("tracking.png", "tracking_mpc.csv", "tracking_ff_pd.csv"):
         assert (out / name).exists(), f"pmplan track --mpc did not write {name}"

@@ -17,10 +17,10 @@ start pose (every length coordinate by the mm, every angle by the degrees). Writ
   parasitic translations included) and rotation, the forces, the findings
   (stated errors exceeded, the engine stopping, drives at their limit), and the ratio of
   the feedforward + PD errors to PD alone;
-- with --mpc, ``mpc_steps.csv``: per control step t [s], qp, qp_solved, saturated,
-  slack, step_time, cpu_time [s], f1..fm [N]; summary.json has its step counts, the
-  saturated steps and the step-time p50, p99 and max, and the MPC's errors over
-  feedforward + PD's (max, settled, RMS);
+- with --mpc, ``mpc_steps.csv``: per control step t [s], path (0 closed form, 1 warm
+  start, 2 DAQP), qp_solved, saturated, slack, step_time, cpu_time [s], f1..fm [N];
+  summary.json has its step counts, the saturated steps and the step-time p50, p99 and
+  max, and the MPC's errors over feedforward + PD's (max, settled, RMS);
 - ``tracking.png``.
 
 A motion that is not tracked within the stated errors (--q-tol, --eta-tol) is a finding,
@@ -272,8 +272,9 @@ def run(args: argparse.Namespace) -> int:
             st = r.mpc
             p50, p99, mx = (1e3 * st["step_time_s"][k] for k in ("p50", "p99", "max"))
             print(
-                f"    MPC: {st['steps']} steps ({st['qp_steps']} QP, {st['qp_failed_steps']} "
-                f"not solved), {st['saturated_steps']} saturated; step time p50 {p50:.3g} ms, "
+                f"    MPC: {st['steps']} steps ({st['warm_steps']} warm-started QP, "
+                f"{st['qp_steps']} DAQP, {st['qp_failed_steps']} not solved), "
+                f"{st['saturated_steps']} saturated; step time p50 {p50:.3g} ms, "
                 f"p99 {p99:.3g} ms, max {mx:.3g} ms"
             )
         for finding in r.findings:

@@ -29,11 +29,15 @@ softened by one slack per coordinate
 (an exact L1 penalty plus a quadratic one, so the QP is always feasible).
 
 Each step solves one QP (real-time iteration: the linearization point is the plan, so the
-one QP is the whole iteration): first in closed form (the unconstrained minimizer, by a
-Cholesky factorization); if that breaks a limit, the constrained QP by DAQP (CasADi's
-``conic``), warm-started from the previous step's solution shifted by one interval and
-its active set. The returned command is clipped to f_max whatever the QP returned, and a
-step that had to clip says so (``StepInfo.saturated``; the counts are in ``MPC.stats``).
+one QP is the whole iteration): in closed form (the unconstrained minimizer, by a
+Cholesky factorization) when that meets every limit; else warm-started from the previous
+step's solution shifted by one interval: its active set shifted by one stage, then
+primal-dual active-set iterations (KKT solves through the Schur complement) to a verified
+optimum; when those do not settle, by DAQP (CasADi's ``conic``; its CasADi 3.8 plugin
+starts cold whatever start it is given). The returned command is clipped to f_max
+whatever the QP returned, and a step that had to clip says so (``StepInfo.saturated``;
+the counts are in ``MPC.stats``). Run the loop with BLAS on one thread
+(OPENBLAS_NUM_THREADS=1): OpenBLAS's threads make a small solve wait now and then.
 """
 
 from __future__ import annotations
@@ -67,11 +71,17 @@ SLACK_L1 = 1e-3
 SLACK_L2 = 1e3
 #: Feasibility tolerance of the closed-form path on the scaled rows [um] and bounds [N].
 ROW_TOL = 1e-3
-BOUND_TOL = 1e-9
+BOUND_TOL = 1e-6
 #: The QP solver (CasADi conic plugin) and its accepted violation of a bound or row
 #: [N, um] (DAQP works to 1e-6; ill-conditioned steps reach 1e-4).
 QP_SOLVER = "daqp"
 QP_TOL = 1e-3
+#: The warm start's active set: a bound or row within ACTIVE_TOL [N, um] is active; a
+#: multiplier of the wrong sign beyond KKT_TOL times the gradient's size rejects it.
+ACTIVE_TOL = 1e-7
+KKT_TOL = 1e-9
+#: The warm start's primal-dual active-set iterations before DAQP takes over [-].
+WARM_ITERATIONS = 4
 #: The QP's rows are padded to a multiple of this (one solver per padded size) [-].
 ROW_BLOCK = 16
 
@@ -139,15 +149,18 @@ class MPCOptions:
 @dataclass(frozen=True)
 class StepInfo:
     """One control step: k the sample index; path "closed_form" (the unconstrained
-    minimizer met every limit) or "qp" (the constrained QP); qp_status "solved" (DAQP's
-    solution, checked against the bounds and rows to QP_TOL), "inaccurate" (it breaks
-    one by more: used, and clipped), "failed" (not finite: the shifted previous solution
-    used instead), "" on the closed-form path; saturated: the returned
-    command was clipped to f_max (the QP's command broke the limit by more than 1e-9 N);
-    slack: the largest softened violation of the box or a stroke in the QP's prediction
-    [SI] (0: none); solve_time [s]: the whole call's wall-clock time (time.perf_counter);
-    cpu_time [s]: its thread's CPU time (time.thread_time: without the time the thread
-    waited for the core on a loaded machine)."""
+    minimizer met every limit), "warm" (the constrained QP solved from the previous
+    step's active set shifted by one stage: primal-dual active-set iterations to a
+    verified optimum) or "qp" (the constrained QP by DAQP, when those do not settle);
+    qp_status "solved" (the warm start, or DAQP's solution checked against the bounds and
+    rows to QP_TOL), "inaccurate" (DAQP's breaks one by more: used, and clipped),
+    "failed" (not finite: the shifted previous solution used instead), "" on the
+    closed-form path; saturated: the returned command was clipped to f_max (the QP's
+    command broke the limit by more than BOUND_TOL); slack: the largest softened
+    violation of the box or a stroke in the QP's prediction [SI] (0: none); solve_time
+    [s]: the whole call's wall-clock time (time.perf_counter); cpu_time [s]: its thread's
+    CPU time (time.thread_time: without the time the thread waited for the core on a
+    loaded machine)."""
 
     k: int
     path: str
@@ -160,13 +173,14 @@ class StepInfo:
 
 @dataclass
 class MPCStats:
-    """Counts over the steps so far: steps, closed_form, qp, qp_failed (a QP whose status
-    was not "solved", see StepInfo), saturated,
+    """Counts over the steps so far: steps, by path (closed_form, warm, qp: see StepInfo),
+    qp_failed (a DAQP solve whose status was not "solved"), saturated,
     softened (steps whose prediction needed a slack); step_times, cpu_times [s] per step
     (StepInfo.solve_time, cpu_time)."""
 
     steps: int = 0
     closed_form: int = 0
+    warm: int = 0
     qp: int = 0
     qp_failed: int = 0
     saturated: int = 0
@@ -405,8 +419,8 @@ class MPC:
         self.v = np.zeros(self.N * self.m)
         self._prev: tuple[int, np.ndarray, np.ndarray] | None = None  # (k, x, f applied)
         self._v_prev = np.zeros(self.N * self.m)
-        # the previous QP's bound multipliers and row multipliers by (stage, row, side)
-        self._lam_prev: tuple[np.ndarray, dict[tuple[int, ...], float]] | None = None
+        # the previous QP solution's active set: bounds at lower, upper; rows (stage, row, side)
+        self._active_prev: tuple[np.ndarray, np.ndarray, set[tuple[int, ...]]] | None = None
 
     def sample(self, t: float) -> int:
         """The sample index k of time t [s] (nearest t_k; past the grid: the last)."""
@@ -436,8 +450,9 @@ class MPC:
             if not self._feasible(k, v, lbv, ubv, Gam, free):
                 v = None
         if v is None:
-            path = "qp"
-            v, status, slack = self._qp(k, H, g, Gam, free, lbv, ubv)
+            v, path, status, slack = self._qp(k, H, g, Gam, free, lbv, ubv)
+        elif self.n_soft or self.f_max is not None:
+            self._active_prev = None  # nothing active: the next QP starts from DAQP
         f = v[:m] + fb[:m]
         saturated = False
         if self.f_max is not None:
@@ -451,6 +466,7 @@ class MPC:
         st = self.stats
         st.steps += 1
         st.closed_form += path == "closed_form"
+        st.warm += path == "warm"
         st.qp += path == "qp"
         st.qp_failed += path == "qp" and status != "solved"
         st.saturated += saturated
@@ -544,8 +560,9 @@ class MPC:
     def _qp(
         self, k: int, H: np.ndarray, g: np.ndarray, Gam: np.ndarray, free: np.ndarray,
         lbv: np.ndarray | None, ubv: np.ndarray | None,
-    ) -> tuple[np.ndarray, str, float]:  # fmt: skip
-        """The soft-constrained QP in z = (v (N m,) [N], slacks (rows,) >= 0 [um])."""
+    ) -> tuple[np.ndarray, str, str, float]:  # fmt: skip
+        """The soft-constrained QP in z = (v (N m,) [N], slacks (rows,) >= 0 [um]): v, the
+        path ("warm" or "qp"), the status, the largest slack [SI]."""
         N, n, m, ns = self.N, self.n, self.m, self.n_soft
         nv = N * m
         nz = nv + ns
@@ -572,33 +589,118 @@ class MPC:
             uba[:nr] = np.where(lo, np.inf, self.row_hi[k + 1 + st, rw] - base)
         lbz = np.concatenate([lbv if lbv is not None else np.full(nv, -np.inf), np.zeros(ns)])
         ubz = np.concatenate([ubv if ubv is not None else np.full(nv, np.inf), np.full(ns, np.inf)])
-        # warm start: the previous solution and multipliers shifted by one stage
-        x0 = np.concatenate([self._v_prev, np.zeros(ns)])
-        lam_x0 = np.zeros(nz)
-        lam_a0 = np.zeros(qp.rows)
-        prev = self._lam_prev
-        if prev is not None:
-            lx, keys = prev
-            lam_x0[: nv - m] = lx[m:nv]
-            lam_x0[nv:] = lx[nv:]
-            for j, key in enumerate(map(tuple, trip.tolist())):
-                lam_a0[j] = keys.get((key[0] + 1, key[1], key[2]), 0.0)
         gz = np.concatenate([g, 2.0 * SLACK_L1 * ROW_SCALE * w * np.ones(ns)])
-        z, lam_x, lam_a, status = qp.solve(h, gz, a, lba, uba, lbz, ubz, x0, lam_x0, lam_a0)
-        if status == "failed":
-            self._lam_prev = None
-            return self._v_prev.copy(), status, 0.0
-        keys_ = {tuple(key): float(lam_a[j]) for j, key in enumerate(trip.tolist()) if lam_a[j]}
-        self._lam_prev = (lam_x.copy(), keys_)
+        # warm start: the active set of the previous solution, shifted by one stage, then
+        # primal-dual active-set iterations to a verified optimum; DAQP (cold) if they fail
+        keys = [tuple(t) for t in trip.tolist()]
+        guess = self._shifted_active(keys, nv, ns)
+        found = None
+        if guess is not None:
+            found = _solve_on_active_set(h, gz, a[:nr], lba[:nr], uba[:nr], lbz, ubz, *guess)
+        path, status = "warm", "solved"
+        if found is not None:
+            z, at_lo, at_hi, rows_on = found
+        else:
+            path = "qp"
+            z, lam_x, lam_a, status = qp.solve(h, gz, a, lba, uba, lbz, ubz)
+            if status == "failed":
+                self._active_prev = None
+                return self._v_prev.copy(), path, status, 0.0
+            # DAQP's working set: the nonzero multipliers (CasADi's signs: < 0 at a lower
+            # bound, > 0 at an upper one)
+            at_lo, at_hi, rows_on = lam_x < 0.0, lam_x > 0.0, lam_a[:nr] != 0.0
+        # the active set, for the next step's warm start
+        self._active_prev = (at_lo.copy(), at_hi.copy(), {keys[j] for j in np.flatnonzero(rows_on)})
         slack = float(z[nv:].max() / ROW_SCALE) if ns else 0.0
-        return z[:nv].copy(), status, max(slack, 0.0)
+        return z[:nv].copy(), path, status, max(slack, 0.0)
+
+    def _shifted_active(
+        self, keys: list[tuple[int, ...]], nv: int, ns: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The previous step's active set shifted by one stage onto this QP: bounds at
+        their lower and upper values (nv + ns,) each, rows on their bound (rows,); None
+        without a previous QP solution."""
+        prev = self._active_prev
+        if prev is None:
+            return None
+        lo, hi, rows = prev
+        m = self.m
+        out = []
+        for b in (lo, hi):
+            s = np.empty(nv + ns, bool)
+            s[: nv - m] = b[m:nv]
+            s[nv - m : nv] = b[nv - m : nv]
+            s[nv:] = b[nv:]
+            out.append(s)
+        act = np.array([(st + 1, r, side) in rows for st, r, side in keys], bool)
+        return out[0], out[1], act
+
+
+def _solve_on_active_set(
+    h: np.ndarray, g: np.ndarray, a: np.ndarray, lba: np.ndarray, uba: np.ndarray,
+    lbz: np.ndarray, ubz: np.ndarray, at_lo: np.ndarray, at_hi: np.ndarray, rows: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:  # fmt: skip
+    """The QP's optimum from a guessed active set (primal-dual active-set iterations): hold
+    the bounds at_lo, at_hi (nz,) and the rows (each has one finite side) as equalities
+    C z = d, solve the KKT system (by the Cholesky factor of h and the Schur complement
+    C h^-1 C'), then free the ones whose multiplier has the wrong sign (beyond KKT_TOL
+    relative to the gradient) and hold the bounds and rows the solution breaks (beyond
+    ACTIVE_TOL); at most WARM_ITERATIONS solves. Returns (z, the bounds at lower, upper and
+    the rows of the final active set) once nothing changes, else None."""
+    at_lo, at_hi, rows = at_lo.copy(), at_hi.copy(), rows.copy()
+    nz = len(g)
+    lower_side = np.isfinite(lba)
+    b_all = np.where(lower_side, lba, uba)
+    tol = KKT_TOL * max(1.0, float(np.abs(g).max()))
+    try:
+        fac = sla.cho_factor(h, check_finite=False)
+    except np.linalg.LinAlgError:
+        return None
+    z0 = -sla.cho_solve(fac, g, check_finite=False)
+    for _ in range(WARM_ITERATIONS):
+        fixed = at_lo | at_hi
+        idx = np.flatnonzero(fixed)
+        nb, nr = len(idx), int(rows.sum())
+        C = np.zeros((nb + nr, nz))
+        C[np.arange(nb), idx] = 1.0
+        C[nb:] = a[rows]
+        d = np.concatenate([np.where(at_lo[idx], lbz[idx], ubz[idx]), b_all[rows]])
+        if nb + nr:
+            Y = sla.cho_solve(fac, C.T, check_finite=False)  # h^-1 C'
+            try:
+                mu = np.linalg.solve(C @ Y, d - C @ z0)
+            except np.linalg.LinAlgError:
+                return None
+            z = z0 + Y @ mu
+        else:
+            z, mu = z0.copy(), np.zeros(0)
+        # h z + g = C' mu: mu >= 0 on a lower bound or side, <= 0 on an upper one
+        mu_b = np.zeros(nz)
+        mu_b[idx] = mu[:nb]
+        mu_r = np.zeros(len(rows))
+        mu_r[rows] = mu[nb:]
+        drop_r = rows & np.where(lower_side, mu_r < -tol, mu_r > tol)
+        drop_lo, drop_hi = at_lo & (mu_b < -tol), at_hi & (mu_b > tol)
+        az = a @ z
+        add_r = ~rows & ((az < lba - ACTIVE_TOL) | (az > uba + ACTIVE_TOL))
+        add_lo, add_hi = ~fixed & (z < lbz - ACTIVE_TOL), ~fixed & (z > ubz + ACTIVE_TOL)
+        if not (drop_r.any() or drop_lo.any() or drop_hi.any() or add_r.any()
+                or add_lo.any() or add_hi.any()):  # fmt: skip
+            z[at_lo] = lbz[at_lo]  # exactly on the bounds
+            z[at_hi] = ubz[at_hi]
+            return z, at_lo, at_hi, rows
+        rows = (rows & ~drop_r) | add_r
+        at_lo = (at_lo & ~drop_lo) | add_lo
+        at_hi = (at_hi & ~drop_hi) | add_hi
+    return None
 
 
 class _QPSolver:
     """DAQP (CasADi's conic) on a dense QP of nz variables and ``rows`` rows, called
     through a CasADi buffer on one flat array (no per-call conversion of the matrices):
-    min 1/2 z' h z + g' z, lba <= a z <= uba, lbz <= z <= ubz, warm-started from x0,
-    lam_x0, lam_a0."""
+    min 1/2 z' h z + g' z, lba <= a z <= uba, lbz <= z <= ubz (from a cold start:
+    CasADi 3.8's DAQP plugin leaves x0, lam_x0, lam_a0 unused, measured: the same time
+    with and without them)."""
 
     def __init__(self, nz: int, rows: int) -> None:
         self.nz, self.rows = nz, rows
@@ -607,15 +709,14 @@ class _QPSolver:
             {"h": ca.Sparsity.dense(nz, nz), "a": ca.Sparsity.dense(rows, nz)},
             {"error_on_fail": False},
         )  # fmt: skip
-        sizes = [nz * nz, nz, rows * nz, rows, rows, nz, nz, nz, nz, rows]
+        sizes = [nz * nz, nz, rows * nz, rows, rows, nz, nz]
         self._offsets = np.concatenate([[0], np.cumsum(sizes)])
         p = ca.MX.sym("p", int(self._offsets[-1]))
         bounds = zip(self._offsets[:-1], self._offsets[1:], strict=True)
         part = [p[int(a) : int(b)] for a, b in bounds]
         sol = conic(
             h=ca.reshape(part[0], nz, nz), g=part[1], a=ca.reshape(part[2], rows, nz),
-            lba=part[3], uba=part[4], lbx=part[5], ubx=part[6], x0=part[7],
-            lam_x0=part[8], lam_a0=part[9],
+            lba=part[3], uba=part[4], lbx=part[5], ubx=part[6],
         )  # fmt: skip
         self._conic = conic
         self._fn = ca.Function(f"mpc_qp_call_{rows}", [p], [sol["x"], sol["lam_x"], sol["lam_a"]])
@@ -630,7 +731,7 @@ class _QPSolver:
             buf.set_res(i, out.data)
 
     def solve(self, *blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
-        """(z, lam_x, lam_a, status) for h, g, a, lba, uba, lbz, ubz, x0, lam_x0, lam_a0;
+        """(z, lam_x, lam_a, status) for h, g, a, lba, uba, lbz, ubz;
         status "solved" if z is finite and meets the bounds and rows (QP_TOL),
         "inaccurate" if finite but not, "failed" if not finite (a buffer call reports no
         solver status: the solution is checked here)."""

@@ -157,7 +157,7 @@ class TrackingRun:
     within the stated errors); failed: the engine stopped before the end (the arrays end
     there); controller: "ff_pd" (feedforward + PD, or PD alone) or "mpc"; mpc: the MPC's
     figures (step counts, saturated steps, step-time p50, p99, max [s]; None for the PD
-    runs); mpc_steps: its per-step log (columns t, qp, qp_solved, saturated, slack,
+    runs); mpc_steps: its per-step log (columns t, path, qp_solved, saturated, slack,
     step_time, cpu_time, f1..fm).
     """
 
@@ -471,13 +471,14 @@ class _MPCLaw:
         return np.asarray(self.commands)[idx] if len(idx) else np.empty((0, self.mpc.m))
 
     def step_columns(self) -> dict[str, np.ndarray]:
-        """mpc_steps CSV columns, one row per control step: t [s], qp (0: closed form, 1:
-        the QP), qp_solved (1 unless the QP's status was not "solved"), saturated (0/1),
+        """mpc_steps CSV columns, one row per control step: t [s], path (0: closed form,
+        1: warm start on the shifted active set, 2: DAQP), qp_solved (1 unless DAQP's
+        status was not "solved"), saturated (0/1),
         slack [SI], step_time, cpu_time [s], f1..fm [N] (the command)."""
         inf = self.infos
         cols: dict[str, np.ndarray] = {
             "t": np.array([i.k for i in inf], float) * self.options.sample_time,
-            "qp": np.array([i.path == "qp" for i in inf], float),
+            "path": np.array([("closed_form", "warm", "qp").index(i.path) for i in inf], float),
             "qp_solved": np.array([i.qp_status in ("", "solved") for i in inf], float),
             "saturated": np.array([i.saturated for i in inf], float),
             "slack": np.array([i.slack for i in inf], float),
@@ -502,6 +503,7 @@ class _MPCLaw:
             "observer_gain": o.observer_gain,
             "steps": st.steps,
             "closed_form_steps": st.closed_form,
+            "warm_steps": st.warm,
             "qp_steps": st.qp,
             "qp_failed_steps": st.qp_failed,
             "saturated_steps": st.saturated,

@@ -94,7 +94,8 @@ def main() -> None:
 
     rows.append(("matrices (VM) + numpy SVD, 1 thread", median_time(numpy_route, args.repeat), n))
 
-    sub = pts[:: max(1, n // args.pointwise)][: args.pointwise]
+    ok_pts = pts[dme.evaluate_points(robot, pts)["status"] == dme.STATUS_OK]  # raises elsewhere
+    sub = ok_pts[:: max(1, ok_pts.shape[0] // args.pointwise)][: args.pointwise]
 
     def pointwise():
         for eta in sub:

@@ -23,9 +23,8 @@ a start kick of 0.1 mm on z and 0.1 deg on theta and phi. Printed:
   drive would.
 
 Timings are of one Python thread on a machine that other jobs may share: the load
-average is printed before and after. The benchmark runs BLAS on one thread
-(OPENBLAS_NUM_THREADS=1 unless set): with OpenBLAS's own threads, a small
-multi-right-hand-side solve now and then waits milliseconds for a second thread.
+average is printed before and after, and OPENBLAS_NUM_THREADS (unset: OpenBLAS's
+default threads, as a user gets them).
 """
 
 from __future__ import annotations
@@ -38,9 +37,7 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: one core, no BLAS threads
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))

@@ -48,6 +48,8 @@ BOX_TOL = 1e-6
 STEP = 1e-3
 Q_TOL = 4e-6
 ETA_TOL = 3e-5
+#: The MPC's sample of the engine's actuator state equals the engine's stored q to [m].
+SAMPLE_TOL = 1e-15
 #: The same with the box: the plan itself leaves it (z by 12.5 um near its end, within the
 #: planner's dense-grid tolerance); the engine's z stays within BOX_ENGINE_TOL [m] of it
 #: (measured 3.1 um: the row is linearized in eta, and the next sample is not
@@ -59,6 +61,9 @@ BOX_SHARE = 0.4
 MPC_RATIO_TOL = 0.5
 #: The mismatch of the issue-20 comparison: viscous [N s/m], Coulomb [N], force limit [N].
 VISCOUS, COULOMB, F_LIMIT = 50.0, 5.0, 400.0
+#: A force limit [N] that binds under that mismatch (the plan with +20 % payload needs
+#: about 300 N at its start).
+F_BINDING = 310.0
 
 
 @pytest.fixture(scope="module")
@@ -250,9 +255,23 @@ def test_options_are_checked(result):
         track(result, opts, controller="mpc")
 
 
-def test_mpc_follows_the_plan_in_the_engine(result):
+def test_mpc_follows_the_plan_in_the_engine(result, monkeypatch):
+    """No mismatch: the MPC follows the plan; it samples the engine's state at t_k (the
+    zero-order hold's sample is the engine's stored state there, exactly)."""
+    seen: dict[int, np.ndarray] = {}
+    step = MPC.step
+
+    def spy(self, t, q, q_d):
+        seen[round(t / self.options.sample_time)] = np.array(q, float)
+        return step(self, t, q, q_d)
+
+    monkeypatch.setattr(MPC, "step", spy)
     opts = TrackingOptions(step=STEP, mpc=MPCOptions(box=False))
     run = track(result, opts, "MPC", controller="mpc")
+    Ts = opts.mpc.sample_time if opts.mpc else STEP
+    for k, q in seen.items():
+        i = int(np.searchsorted(run.t, k * Ts - 1e-12))
+        assert np.abs(q - run.q[i]).max() <= SAMPLE_TOL, f"sample {k}: MPC saw {q}, not {run.q[i]}"
     assert not run.failed and run.controller == "mpc", run.findings
     assert run.q_error_max.max() <= Q_TOL, f"q error {run.q_error_max}"
     assert run.eta_error_max.max() <= ETA_TOL, f"eta error {run.eta_error_max}"
@@ -342,6 +361,28 @@ def test_mpc_halves_the_ff_pd_error_under_mismatch(tmp_path):
     _check_halved(runs, "paper_min_peak_force")
     st = runs["mpc"].mpc
     print(f"MPC steps {st['steps']}, QP {st['qp_steps']}, step time {st['step_time_s']}")
+
+
+@pytest.mark.slow
+def test_mpc_keeps_a_binding_force_limit(tmp_path):
+    """With +20 % payload the plan needs up to about 300 N: at F_BINDING the limit binds on
+    the way; the MPC's commands never exceed it (no clipping needed), the run finishes."""
+    d = tmp_path / "r"
+    assert main(["solve", str(ROOT / "problems/paper_min_peak_force.toml"), "--out", str(d),
+                 "--quiet"]) == 0  # fmt: skip
+    res = pmplan.load_result(d)
+    mm = Mismatch(payload=0.2, viscous=VISCOUS, coulomb=COULOMB, f_limit=F_BINDING,
+                  kick=kick(res.robot))  # fmt: skip
+    run = track(res, TrackingOptions(mismatch=mm, mpc=MPCOptions()), "MPC", "mpc")
+    assert not run.failed, run.findings
+    assert run.mpc_steps is not None and run.mpc is not None
+    f = np.column_stack([run.mpc_steps[f"f{i + 1}"] for i in range(run.m)])
+    assert np.abs(f).max() <= F_BINDING, f"a command of {np.abs(f).max():.6g} N"
+    at = np.abs(f).max(axis=1) >= F_BINDING - 1e-6
+    print(f"\n{F_BINDING} N: {at.sum()} steps at the limit, MPC {run.mpc}")
+    assert at.sum() >= 5, "the limit should bind"
+    assert run.mpc["saturated_steps"] == 0 and run.mpc["qp_failed_steps"] == 0, run.mpc
+    assert any("limit" in x for x in run.findings), run.findings
 
 
 @pytest.mark.slow

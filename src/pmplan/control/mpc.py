@@ -36,8 +36,7 @@ primal-dual active-set iterations (KKT solves through the Schur complement) to a
 optimum; when those do not settle, by DAQP (CasADi's ``conic``; its CasADi 3.8 plugin
 starts cold whatever start it is given). The returned command is clipped to f_max
 whatever the QP returned, and a step that had to clip says so (``StepInfo.saturated``;
-the counts are in ``MPC.stats``). Run the loop with BLAS on one thread
-(OPENBLAS_NUM_THREADS=1): OpenBLAS's threads make a small solve wait now and then.
+the counts are in ``MPC.stats``). A step's linear algebra is numpy's (``STEP_LINALG``).
 """
 
 from __future__ import annotations
@@ -82,6 +81,10 @@ ACTIVE_TOL = 1e-7
 KKT_TOL = 1e-9
 #: The warm start's primal-dual active-set iterations before DAQP takes over [-].
 WARM_ITERATIONS = 4
+#: A control step's linear algebra is numpy's (np.linalg): SciPy's LAPACK calls with a
+#: matrix right-hand side (cho_solve, solve_triangular) spin for up to 30 ms now and then
+#: on OpenBLAS's threads on a loaded machine, numpy's did not (measured, 3000 calls).
+STEP_LINALG = "numpy"
 #: The QP's rows are padded to a multiple of this (one solver per padded size) [-].
 ROW_BLOCK = 16
 
@@ -446,7 +449,7 @@ class MPC:
         v = None
         path, status, slack = "closed_form", "", 0.0
         if o.closed_form:
-            v = -sla.cho_solve(sla.cho_factor(H, check_finite=False), g, check_finite=False)
+            v = -np.linalg.solve(H, g)  # numpy's LAPACK: see STEP_LINALG
             if not self._feasible(k, v, lbv, ubv, Gam, free):
                 v = None
         if v is None:
@@ -642,8 +645,8 @@ def _solve_on_active_set(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:  # fmt: skip
     """The QP's optimum from a guessed active set (primal-dual active-set iterations): hold
     the bounds at_lo, at_hi (nz,) and the rows (each has one finite side) as equalities
-    C z = d, solve the KKT system (by the Cholesky factor of h and the Schur complement
-    C h^-1 C'), then free the ones whose multiplier has the wrong sign (beyond KKT_TOL
+    C z = d, solve the KKT system (by h^-1 and the Schur complement C h^-1 C'), then
+    free the ones whose multiplier has the wrong sign (beyond KKT_TOL
     relative to the gradient) and hold the bounds and rows the solution breaks (beyond
     ACTIVE_TOL); at most WARM_ITERATIONS solves. Returns (z, the bounds at lower, upper and
     the rows of the final active set) once nothing changes, else None."""
@@ -653,10 +656,10 @@ def _solve_on_active_set(
     b_all = np.where(lower_side, lba, uba)
     tol = KKT_TOL * max(1.0, float(np.abs(g).max()))
     try:
-        fac = sla.cho_factor(h, check_finite=False)
+        h_inv = np.linalg.inv(h)  # numpy's LAPACK: see STEP_LINALG
     except np.linalg.LinAlgError:
         return None
-    z0 = -sla.cho_solve(fac, g, check_finite=False)
+    z0 = -h_inv @ g
     for _ in range(WARM_ITERATIONS):
         fixed = at_lo | at_hi
         idx = np.flatnonzero(fixed)
@@ -666,7 +669,7 @@ def _solve_on_active_set(
         C[nb:] = a[rows]
         d = np.concatenate([np.where(at_lo[idx], lbz[idx], ubz[idx]), b_all[rows]])
         if nb + nr:
-            Y = sla.cho_solve(fac, C.T, check_finite=False)  # h^-1 C'
+            Y = h_inv @ C.T
             try:
                 mu = np.linalg.solve(C @ Y, d - C @ z0)
             except np.linalg.LinAlgError:

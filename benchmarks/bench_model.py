@@ -116,7 +116,7 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        robot = Robot.from_file(args.robot)
+        robot = Robot.load(args.robot)  # a preset name or a robot file
     noc = robot.fn.inverse_dynamics
     lag = lagrange_inverse_dynamics(robot.params)
     fns = {

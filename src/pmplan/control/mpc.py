@@ -79,11 +79,14 @@ QP_TOL = 1e-3
 #: multiplier of the wrong sign beyond KKT_TOL times the gradient's size rejects it.
 ACTIVE_TOL = 1e-7
 KKT_TOL = 1e-9
-#: The warm start's primal-dual active-set iterations before DAQP takes over [-].
+#: The warm start's primal-dual active-set iterations before DAQP takes over [-], and the
+#: most rows it holds (more: DAQP; keeps its matrix products small).
 WARM_ITERATIONS = 4
-#: A control step's linear algebra is numpy's (np.linalg): SciPy's LAPACK calls with a
-#: matrix right-hand side (cho_solve, solve_triangular) spin for up to 30 ms now and then
-#: on OpenBLAS's threads on a loaded machine, numpy's did not (measured, 3000 calls).
+WARM_MAX_ROWS = 40
+#: A control step's linear algebra is numpy's (np.linalg), its matrix products small:
+#: on a loaded machine SciPy's LAPACK calls with a matrix right-hand side (cho_solve)
+#: and products above OpenBLAS's threading threshold (about 2.6e5 multiply-adds) spun
+#: for up to 30 ms now and then, waiting for OpenBLAS's second thread (measured).
 STEP_LINALG = "numpy"
 #: The QP's rows are padded to a multiple of this (one solver per padded size) [-].
 ROW_BLOCK = 16
@@ -454,8 +457,9 @@ class MPC:
                 v = None
         if v is None:
             v, path, status, slack = self._qp(k, H, g, Gam, free, lbv, ubv)
-        elif self.n_soft or self.f_max is not None:
-            self._active_prev = None  # nothing active: the next QP starts from DAQP
+        else:  # nothing active: a next QP starts its iterations from the empty set
+            nz = self.N * m + self.n_soft
+            self._active_prev = (np.zeros(nz, bool), np.zeros(nz, bool), set())
         f = v[:m] + fb[:m]
         saturated = False
         if self.f_max is not None:
@@ -664,17 +668,26 @@ def _solve_on_active_set(
         fixed = at_lo | at_hi
         idx = np.flatnonzero(fixed)
         nb, nr = len(idx), int(rows.sum())
-        C = np.zeros((nb + nr, nz))
-        C[np.arange(nb), idx] = 1.0
-        C[nb:] = a[rows]
-        d = np.concatenate([np.where(at_lo[idx], lbz[idx], ubz[idx]), b_all[rows]])
+        if nr > WARM_MAX_ROWS:
+            return None
+        # C = [E; A_r] (E: the fixed bounds' unit rows): S = C h^-1 C' by indexing h^-1
+        # for the bounds (no matrix product over them), products only with the rows
+        A_r = a[rows]
+        Hb = h_inv[:, idx]  # h^-1 E'
+        Yr = h_inv @ A_r.T  # h^-1 A_r'
+        S = np.empty((nb + nr, nb + nr))
+        S[:nb, :nb] = Hb[idx]
+        S[:nb, nb:] = Yr[idx]
+        S[nb:, :nb] = Yr[idx].T
+        S[nb:, nb:] = A_r @ Yr
+        d = np.concatenate([np.where(at_lo[idx], lbz[idx], ubz[idx]) - z0[idx],
+                            b_all[rows] - A_r @ z0])  # fmt: skip
         if nb + nr:
-            Y = h_inv @ C.T
             try:
-                mu = np.linalg.solve(C @ Y, d - C @ z0)
+                mu = np.linalg.solve(S, d)
             except np.linalg.LinAlgError:
                 return None
-            z = z0 + Y @ mu
+            z = z0 + Hb @ mu[:nb] + Yr @ mu[nb:]
         else:
             z, mu = z0.copy(), np.zeros(0)
         # h z + g = C' mu: mu >= 0 on a lower bound or side, <= 0 on an upper one

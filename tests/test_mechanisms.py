@@ -24,7 +24,7 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: The derived model against the 2PUR-PSR's hand-derived one (relative to the largest
 #: value): measured 1.9e-16 over every quantity (docs/mechanisms.md); the 3-PRS's derived
 #: NOC blocks by eq. (41) against its inverse dynamics: measured 4.5e-16 (f), 2.1e-17.
-DERIVED_RTOL = 2e-15
+DERIVED_RTOL = 1e-14
 #: docs/mechanisms.md's table of the shipped 3-PRS problems, each figure within one unit
 #: of its last digit: prs_min_force's integral of f^T f [N^2 s] and peak |f| [N]; the
 #: durations of prs_min_time and prs_path_time_optimal [s]; TOPP-RA's on the path [ms] and

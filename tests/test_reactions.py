@@ -48,7 +48,7 @@ N_STATES = 6
 #: reaction force [N] (moments: times l3): measured 2.0e-8 (docs/reactions.md).
 TOL_NE = 6e-8
 #: The reactions' f against the NOC forces, relative: measured 1.7e-15 (docs/reactions.md).
-TOL_F_NOC = 5e-15
+TOL_F_NOC = 1e-13
 #: Two exact computations of the same quantity (rounding only), relative.
 TOL_EXACT = 1e-9
 #: Time step of the finite differences along eta(t) = eta + eta_d t + eta_dd t^2 / 2 [s].

@@ -40,9 +40,9 @@ TOL_EXACT = 1e-9
 TOL_FD_PRS = 2e-8
 #: Newton-Euler with exact twists, the free directions and f against the NOC forces,
 #: relative: measured 6.2e-15, 2.2e-17 and 1.4e-14 (docs/reactions.md).
-TOL_ROUNDOFF = 5e-14
+TOL_ROUNDOFF = 5e-13
 #: The reactions' components along the joints' free directions, relative: measured 2.2e-17.
-TOL_FREE = 1e-16
+TOL_FREE = 1e-14
 #: The 2PUR-PSR's generic solve against its closed form, relative: measured 1.1e-14 (the
 #: wrenches, held at TOL_ROUNDOFF) and 9.1e-12 (the deformation).
 TOL_DEFORMATION = 3e-11

@@ -5,13 +5,20 @@ and the backends' choice, refusals and provenance records."""
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import casadi as ca
 import numpy as np
 import pytest
 
 from pmplan.errors import ConfigError
-from pmplan.planning.backends import BACKENDS, FatropBackend, IpoptBackend, get_backend
+from pmplan.planning.backends import (
+    BACKENDS,
+    FatropBackend,
+    IpoptBackend,
+    backend_names,
+    get_backend,
+)
 from pmplan.planning.layout import Constraints
 from pmplan.planning.objective import OBJECTIVE_TERMS, TERMS, TermContext
 from pmplan.planning.problem_file import load_problem
@@ -55,7 +62,8 @@ def test_the_solver_is_picked_from_the_registry_and_refused_by_name() -> None:
     assert isinstance(get_backend("ipopt"), IpoptBackend)
     assert isinstance(get_backend("fatrop"), FatropBackend)
     tr = dataclasses.replace(problem.transcription, solver="snopt")
-    with pytest.raises(ConfigError, match=r"transcription\.solver.*snopt.*\"ipopt\" or"):
+    known = re.escape(backend_names())  # every registered name, e.g. "ipopt", ... or "sqp"
+    with pytest.raises(ConfigError, match=rf"transcription\.solver.*snopt.*{known}"):
         dataclasses.replace(problem, transcription=tr)
 
 

@@ -33,6 +33,7 @@ __all__ = [
     "FatropBackend",
     "IpoptBackend",
     "SolverBackend",
+    "SqpBackend",
     "backend_names",
     "get_backend",
     "register_backend",
@@ -152,8 +153,61 @@ class FatropBackend(SolverBackend):
                           lam_x0, lam_g0)  # fmt: skip
 
 
+class SqpBackend(SolverBackend):
+    """CasADi's sqpmethod (SQP, a line search on the l1 merit function) with the
+    compiled derivatives IPOPT gets (jac_g; the exact Hessian of the Lagrangian made
+    positive definite block by block, ``pmplan.planning.sqp.BlockReflect``), its QPs by
+    qrqp; the problem's options table holds sqpmethod's options
+    (``pmplan.planning.sqp.SQP_DEFAULTS``). [design] is refused (its parameters couple
+    every block).
+
+    Why these and not others (measured side by side, benchmarks/bench_planner.py
+    --backends ipopt,sqp; tests/test_sqp.py): sqpmethod's own "regularize" did not
+    converge on any shipped problem (a Gershgorin shift: tiny steps), its "eigen-clip" /
+    "eigen-reflect" returned no step; the block-reflected Hessian converges on the small
+    ones (paper_min_force at 5 intervals: 6 iterations, IPOPT's optimum). Of the QP
+    solvers qrqp is the one that solved these QPs at all (osqp diverged, highs stalled,
+    hpipm in stage order did not converge, the dense ones are too large), and it grows
+    steeply with the size: at 50 intervals one QP takes seconds, more than IPOPT's whole
+    solve. So SQP is slower than IPOPT on every shipped problem and not reliable at their
+    sizes: a run that does not converge is a SolveError with sqpmethod's status, never
+    a result, and IPOPT stays the default."""
+
+    name = "sqp"
+    title = "SQP (sqpmethod)"
+
+    def check_problem(self, c: Any, problem: Problem) -> None:
+        opts = getattr(problem.transcription, "ipopt", {})
+        block = not isinstance(opts, dict) or opts.get("convexify", "block-reflect") != "sqpmethod"
+        if problem.design is not None and block:
+            c.fail("transcription.solver", self.name, "[design] couples every point's Hessian "
+                   "block (block-reflect would decompose one dense matrix): use ipopt")  # fmt: skip
+
+    def effective_options(self, user: dict[str, Any], verbose: bool = False) -> dict[str, Any]:
+        from pmplan.planning.sqp import effective_sqp_options
+
+        return effective_sqp_options(user, verbose)
+
+    def solve(
+        self,
+        nlp: CollocationNLP,
+        verbose: bool,
+        x0: np.ndarray,
+        lam_x0: np.ndarray | None,
+        lam_g0: np.ndarray | None,
+        progress: ProgressCallback | None,
+    ) -> SolverOutput:
+        from pmplan.planning.sqp import run_sqp
+
+        bounds = dict(lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        return run_sqp(nlp.nlp, nlp.derivatives, nlp.ipopt_options, verbose, bounds, x0,
+                       lam_x0, lam_g0)  # fmt: skip
+
+
 #: The solvers by their [transcription] solver name.
-BACKENDS: dict[str, SolverBackend] = {b.name: b for b in (IpoptBackend(), FatropBackend())}
+BACKENDS: dict[str, SolverBackend] = {
+    b.name: b for b in (IpoptBackend(), FatropBackend(), SqpBackend())
+}
 
 
 def register_backend(backend: SolverBackend) -> SolverBackend:

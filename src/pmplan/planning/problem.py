@@ -98,8 +98,8 @@ class TranscriptionOptions:
     speed limits also halfway between collocation points; ipopt: options for IPOPT;
     continuation: coarser interval counts solved first, each level warm-starting the
     next (mesh continuation; empty: solve at ``intervals`` directly); solver: a registered
-    backend's name (``pmplan.planning.backends``): "ipopt" or "fatrop" (stage-structured;
-    fixed-duration problems without peak terms); lifted:
+    backend's name (``pmplan.planning.backends``): "ipopt", "fatrop" (stage-structured;
+    fixed-duration problems without peak terms) or "sqp" (CasADi's sqpmethod); lifted:
     the model's outputs at the points as variables with equalities (a larger NLP, as
     before 0.2) instead of inline (``pmplan.planning.derivatives``)."""
 

@@ -14,6 +14,8 @@ option names and types only at the solve (of a one-stage problem here). With
 ``solver = "fatrop"`` the [ipopt] table must hold fatrop's options: an IPOPT-only one
 (``linear_solver``, ``hessian_approximation``) is an error, not silently dropped, and
 the options fatrop shares with IPOPT (FATROP_SHARED) are held to IPOPT's ranges.
+With ``solver = "sqp"`` the table holds CasADi sqpmethod's options (``SQP_RANGES`` for
+the numbers sqpmethod takes without a check; ``qpsol`` one of ``sqp.SQP_QP_SOLVERS``).
 """
 
 from __future__ import annotations
@@ -69,6 +71,22 @@ FATROP_SHARED = ("tol", "max_iter", "mu_init", "bound_push", "bound_frac",
 FATROP_DEFAULTS: dict[str, Any] = {"linsol_lu_fact_tol": 1e-9}
 
 
+#: sqpmethod's numeric options and the ranges pmplan holds them to (sqpmethod itself
+#: takes e.g. tol_pr = -1 or max_iter = -5 and then stops at once): (lower, integer).
+SQP_RANGES: dict[str, tuple[float, bool]] = {
+    "max_iter": (1, True), "min_iter": (0, True), "max_iter_ls": (0, True),
+    "lbfgs_memory": (1, True), "merit_memory": (1, True), "max_iter_eig": (1, False),
+    "tol_pr": (0.0, False), "tol_du": (0.0, False), "min_step_size": (0.0, False),
+    "convexify_margin": (0.0, False), "beta": (0.0, False), "c1": (0.0, False),
+}  # fmt: skip
+#: sqpmethod's string options with a fixed set of settings (it takes others silently).
+SQP_CHOICES: dict[str, tuple[str, ...]] = {
+    "hessian_approximation": ("exact", "limited-memory"),
+    "convexify_strategy": ("regularize", "eigen-reflect", "eigen-clip"),
+    "convexify": ("block-reflect", "sqpmethod"),  # pmplan's (planning.sqp)
+}
+
+
 class SolverOptionError(ValueError):
     """A solver option the solver refuses: key (the option's name), value, reason."""
 
@@ -93,6 +111,8 @@ def _reason(text: str, message: str, name: str) -> str:
             "not available in this IPOPT (refused when it runs: e.g. a linear solver "
             "whose library is not installed; mumps is)"
         )
+    if "Unknown option" in message or "not a valid option" in message.lower():
+        return 'not an sqpmethod option (solver = "sqp" takes sqpmethod\'s options only)'
     if "type mismatch" in message or "is_int()" in message or "is_double()" in message:
         return "the wrong type for this option"
     lines = text.splitlines()
@@ -104,7 +124,8 @@ def _reason(text: str, message: str, name: str) -> str:
             bounds = re.sub(r"\s*\([^)]*\)\s*", f" {name} ", ln.strip(), count=1)
             return f"out of range (valid: {bounds})"
     first = next((ln.strip() for ln in lines if ln.strip()), "")
-    return first or message.strip().splitlines()[-1][:200]
+    last = message.strip().splitlines()[-1] if message.strip() else ""
+    return first or re.sub(r"^\.\.\./casadi/\S+:\d+:\s*", "", last)[:200]
 
 
 def _tiny_nlp(solver: str) -> tuple[dict[str, ca.MX], dict[str, Any], dict[str, Any]]:
@@ -130,7 +151,12 @@ def _try_build(solver: str, options: dict[str, Any]) -> tuple[str, str] | None:
     inner.setdefault("print_level", 0)
     if solver == "ipopt":
         inner.setdefault("sb", "yes")
-    if solver == "fatrop":
+    if solver == "sqpmethod":
+        from pmplan.planning.sqp import nlpsol_options
+
+        opts.update(nlpsol_options(options, False))
+        opts["error_on_fail"] = True  # here a failure is what is looked for
+    elif solver == "fatrop":
         opts["fatrop"] = inner
     else:
         opts.update({f"{solver}.{k}": v for k, v in inner.items()})
@@ -142,9 +168,38 @@ def _try_build(solver: str, options: dict[str, Any]) -> tuple[str, str] | None:
                 fn(**args)
     except RuntimeError as exc:
         return buf.getvalue(), str(exc)
+    if solver == "sqpmethod":
+        return None
     if options and fn.stats().get("return_status") == "Invalid_Option":
         return buf.getvalue(), "Invalid_Option at the solve"
     return None
+
+
+def _check_sqp(options: dict[str, Any]) -> None:
+    """SolverOptionError for an sqpmethod number out of SQP_RANGES or a QP solver that
+    cannot take the NLP."""
+    from pmplan.planning.sqp import SQP_QP_SOLVERS
+
+    if "convexify_strategy" in options and options.get("convexify") != "sqpmethod":
+        value = options["convexify_strategy"]
+        why = 'needs convexify = "sqpmethod" (pmplan\'s block-reflect otherwise)'
+        raise SolverOptionError("convexify_strategy", value, why)
+    for key, value in options.items():
+        if key == "qpsol" and value not in SQP_QP_SOLVERS:
+            why = " (it needs the QP in stage order, which sqpmethod does not give it)"
+            raise SolverOptionError(key, value, f"expected one of {', '.join(SQP_QP_SOLVERS)}"
+                                    + (why if value == "hpipm" else ""))  # fmt: skip
+        if key in SQP_CHOICES and value not in SQP_CHOICES[key]:
+            valid = ", ".join(SQP_CHOICES[key])
+            raise SolverOptionError(key, value, f"not a valid setting (valid: {valid})")
+        if key in SQP_RANGES:
+            lo, integer = SQP_RANGES[key]
+            if integer and not isinstance(value, int):
+                raise SolverOptionError(key, value, "expected an integer")
+            inside = isinstance(value, int | float) and (value >= lo if integer else value > lo)
+            if not inside:
+                bound = f">= {lo}" if integer else f"> {lo:g}"
+                raise SolverOptionError(key, value, f"out of range (valid: {key} {bound})")
 
 
 def check_solver_options(solver: str, options: dict[str, Any]) -> None:
@@ -157,6 +212,9 @@ def check_solver_options(solver: str, options: dict[str, Any]) -> None:
             raise SolverOptionError(key, value, "expected a number or a string")
         if isinstance(value, float) and not math.isfinite(value):
             raise SolverOptionError(key, value, "expected a finite number")
+    if solver == "sqp":
+        _check_sqp(options)
+        solver = "sqpmethod"
     if solver == "fatrop":
         shared = {k: v for k, v in options.items() if k in FATROP_SHARED}
         if shared:

@@ -12,8 +12,11 @@ back-solves); "eval ms/it" the evaluations.
 
     .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
         [--before /path/to/old/src] [--only NAME ...]
-        [--sections solve,options,warm,rh,mumps,cflags]
-(degree 3, as shipped).
+        [--sections solve,options,warm,rh,mumps,cflags] [--backends ipopt,sqp]
+        [--timeout 300]
+(degree 3, as shipped). --backends: other solvers beside IPOPT in the solve and warm
+sections (a run over --timeout seconds is stopped and reported as such; the warm rows
+of another backend: its warm re-solve from IPOPT's solution of the unmoved problem).
 
 Sections: solve (every shipped problem; with --before, the same with that source tree
 side by side and the ratio), options (every problem with lifted / inline outputs and
@@ -81,7 +84,7 @@ def run(problem, **kw):
     it = max(r.iterations, 1)
     return {"build": r.build_time, "solve": r.solve_time, "iterations": r.iterations,
             "cpu": cpu, "solver_ms_it": 1e3 * (r.solve_time - ev) / it,
-            "eval_ms_it": 1e3 * ev / it,
+            "eval_ms_it": 1e3 * ev / it, "qp_ms_it": 1e3 * st.get("t_wall_QP", float("nan")) / it,
             "ok": bool(r.success), "status": r.status,
             "terms": r.terms,
             "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
@@ -95,6 +98,8 @@ ipopt = json.loads(sys.argv[3]) if len(sys.argv) > 3 else None
 p = load(name, n, ipopt, timing=len(sys.argv) <= 4 or sys.argv[4] == "ipopt")
 if len(sys.argv) > 4:  # the solver
     tr = dataclasses.replace(p.transcription, solver=sys.argv[4])
+    if sys.argv[4] != "ipopt":  # the file's [ipopt] table holds IPOPT's options
+        tr = dataclasses.replace(tr, ipopt=ipopt or {})
     p = dataclasses.replace(p, transcription=tr)
 if len(sys.argv) > 5:  # "lifted" or "inline" outputs
     tr = dataclasses.replace(p.transcription, lifted=sys.argv[5] == "lifted")
@@ -108,10 +113,18 @@ WARM = (
     + r"""
 from pmplan.planning.problem import BoundaryState
 name, n = sys.argv[1], int(sys.argv[2])
+solver = sys.argv[3] if len(sys.argv) > 3 else "ipopt"
 p = load(name, n)
-first = pmplan.solve(p)
+first = pmplan.solve(p)  # IPOPT's: the nearby primal-dual solution every backend starts from
 delta = np.array([-0.002, np.radians(-1), 0.0])
 moved = dataclasses.replace(p, end=BoundaryState(p.end.eta + delta))
+if solver != "ipopt":
+    moved = dataclasses.replace(moved, transcription=dataclasses.replace(
+        moved.transcription, solver=solver, ipopt={}))
+if solver != "ipopt":  # warm only (its cold solves: the solve section); the Replanner
+    warm = run(moved, initial_guess=first)  # keeps an IPOPT instance
+    print(json.dumps({"cold": None, "warm": warm, "replan": None}))
+    sys.exit(0)
 cold = run(moved)
 warm = run(moved, initial_guess=first)
 rp = pmplan.Replanner(p)
@@ -174,13 +187,23 @@ print(json.dumps({"times": times, "totals": totals, "iterations": iters, "fails"
 )
 
 
-def _child(code: str, args: list[str], env: dict[str, str] | None = None, src: str | None = None):
-    """Run ``code`` in a fresh interpreter with ROOT and (optionally) another source tree."""
+def _child(
+    code: str,
+    args: list[str],
+    env: dict[str, str] | None = None,
+    src: str | None = None,
+    timeout: float | None = None,
+):
+    """Run ``code`` in a fresh interpreter with ROOT and (optionally) another source tree;
+    with a timeout [s]: None when it runs longer."""
     e = dict(os.environ, **(env or {}))
     e["PYTHONPATH"] = src or str(ROOT / "src")
     pre = f"ROOT = {str(ROOT)!r}\n"
-    out = subprocess.run([sys.executable, "-c", pre + code, *args], capture_output=True,
-                         text=True, env=e, check=True)  # fmt: skip
+    try:
+        out = subprocess.run([sys.executable, "-c", pre + code, *args], capture_output=True,
+                             text=True, env=e, check=True, timeout=timeout)  # fmt: skip
+    except subprocess.TimeoutExpired:
+        return None
     res = json.loads(out.stdout.strip().splitlines()[-1])
     # IPOPT's primal-dual system solves (factorizations and back-solves: its linear
     # algebra), wall time, summed over the solves the child printed
@@ -210,6 +233,25 @@ HEADER = (
 )
 
 
+def _backend_rows(name: str, args, ipopt_runs: list[dict]) -> None:
+    """The solve rows of the other --backends beside IPOPT's (the ratio of their solve
+    times; "QP ms/it": sqpmethod's QP solves per iteration; a run over --timeout: so)."""
+    for backend in [b for b in args.backends.split(",") if b != "ipopt"]:
+        runs = []
+        for _ in range(args.repeat):
+            r = _child(SOLVE, [name, str(args.intervals), "{}", backend], timeout=args.timeout)
+            if r is None:
+                print(f"  {backend:28s} over {args.timeout:.0f} s (stopped)")
+                break
+            runs.append(r)
+        if len(runs) == args.repeat:
+            ratio = _med(runs, "solve") / _med(ipopt_runs, "solve")
+            qp = _med(runs, "qp_ms_it")
+            status = runs[0]["status"] if not all(r["ok"] for r in runs) else ""
+            tail = f"   {backend}/ipopt solve {ratio:.2f}, QP ms/it {qp:.1f} {status}"
+            print(_row(f"  {backend}", runs) + tail)
+
+
 def section_solve(args) -> None:
     print(f"\n== solve: {args.intervals} intervals, degree 3\n{HEADER}")
     medians = {}
@@ -217,6 +259,7 @@ def section_solve(args) -> None:
         runs = [_child(SOLVE, [name, str(args.intervals)]) for _ in range(args.repeat)]
         medians[name] = _med(runs, "solve")
         print(_row(name, runs))
+        _backend_rows(name, args, runs)
         if args.before:
             old = [_child(SOLVE, [name, str(args.intervals)], src=args.before)
                    for _ in range(args.repeat)]  # fmt: skip
@@ -238,14 +281,32 @@ def section_warm(args) -> None:
     print(f"{'':30s} {'cold s':>7s} {'iter':>5s} {'warm s':>7s} {'iter':>5s} {'ratio':>6s} "
           f"{'replan s':>8s} {'iter':>5s} {'total s':>7s}")  # fmt: skip
     for name in args.only or [p for p in PROBLEMS if p != "paper_min_deformation"]:
-        runs = [_child(WARM, [name, str(args.intervals)]) for _ in range(args.repeat)]
-        cold, warm = [r["cold"] for r in runs], [r["warm"] for r in runs]
-        rep = [r["replan"] for r in runs]
-        ok = "" if all(r["ok"] for r in rep) else "  replan FAILED"
-        print(f"{name:30s} {_med(cold, 'solve'):7.3f} {_med(cold, 'iterations'):5.0f} "
-              f"{_med(warm, 'solve'):7.3f} {_med(warm, 'iterations'):5.0f} "
-              f"{_med(cold, 'solve') / _med(warm, 'solve'):6.1f} {_med(rep, 'solve'):8.3f} "
-              f"{_med(rep, 'iterations'):5.0f} {_med(rep, 'total'):7.3f}{ok}")  # fmt: skip
+        for backend in args.backends.split(","):
+            limit = None if backend == "ipopt" else args.timeout
+            label = name if backend == "ipopt" else f"  {backend} (from IPOPT's solution)"
+            runs = []
+            for _ in range(args.repeat):
+                r = _child(WARM, [name, str(args.intervals), backend], timeout=limit)
+                if r is None:
+                    print(f"{label:30s} over {args.timeout:.0f} s (stopped)")
+                    break
+                runs.append(r)
+            if len(runs) < args.repeat:
+                continue
+            warm = [r["warm"] for r in runs]
+            cold = [r["cold"] for r in runs if r["cold"] is not None]
+            ok = "" if all(r["ok"] for r in cold + warm) else "  FAILED: " + warm[0]["status"]
+            first = (f"{_med(cold, 'solve'):7.3f} {_med(cold, 'iterations'):5.0f}" if cold
+                     else f"{'-':>7s} {'-':>5s}")  # fmt: skip
+            ratio = f"{_med(cold, 'solve') / _med(warm, 'solve'):6.1f}" if cold else f"{'-':>6s}"
+            line = (f"{label:30s} {first} {_med(warm, 'solve'):7.3f} "
+                    f"{_med(warm, 'iterations'):5.0f} {ratio}")  # fmt: skip
+            rep = [r["replan"] for r in runs if r["replan"] is not None]
+            if rep:
+                ok += "" if all(r["ok"] for r in rep) else "  replan FAILED"
+                line += (f" {_med(rep, 'solve'):8.3f} {_med(rep, 'iterations'):5.0f} "
+                         f"{_med(rep, 'total'):7.3f}")  # fmt: skip
+            print(line + ok)
 
 
 def _p95(values: list[float]) -> float:
@@ -343,6 +404,10 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--before", default=None, help="another source tree (its src/) to compare")
     ap.add_argument("--sections", default="solve,options,warm,rh,mumps,cflags")
+    ap.add_argument("--backends", default="ipopt",
+                    help="solvers side by side in solve and warm: e.g. ipopt,sqp")  # fmt: skip
+    ap.add_argument("--timeout", type=float, default=300.0,
+                    help="[s] per run of a backend other than IPOPT")  # fmt: skip
     args = ap.parse_args()
     for sec in args.sections.split(","):
         {"solve": section_solve, "options": section_options, "warm": section_warm,

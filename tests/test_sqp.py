@@ -20,6 +20,7 @@ import pmplan
 from pmplan.errors import ConfigError, SolveError
 from pmplan.mechanisms.pur_psr.params import PhysicalConsistencyWarning
 from pmplan.planning.backends import BACKENDS
+from pmplan.planning.problem import BoundaryState
 from pmplan.planning.problem_file import load_problem
 from pmplan.planning.solver_options import SolverOptionError, check_solver_options
 from pmplan.planning.sqp import SQP_DEFAULTS, sqp_derivatives
@@ -44,6 +45,9 @@ FD_STEP = 1e-5
 #: BlockReflect's eigenvalue margin here, and its square against the exact Hessian's
 MARGIN = 1e-6
 SQUARE_TOL = 1e-9
+#: SQP iterations of a warm re-solve after a small change (a Newton-like method from a
+#: nearby primal-dual solution)
+WARM_ITERATIONS = 5
 
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
@@ -88,10 +92,10 @@ def test_sqp_gives_ipopts_verified_optimum():
 
 
 def test_a_nonconverged_sqp_run_is_a_solve_error_with_its_status():
-    """Stopped after 3 iterations: a SolveError naming the file, the solver and
-    sqpmethod's status; with raise_on_failure=False a failed Result."""
-    problem = _with("paper_min_peak_force", "sqp", FAST_INTERVALS, max_iter=3)
-    with pytest.raises(SolveError, match=r"paper_min_peak_force\.toml: SQP.*Maximum_Iter"):
+    """Stopped after 2 iterations (it converges in 6): a SolveError naming the file, the
+    solver and sqpmethod's status; with raise_on_failure=False a failed Result."""
+    problem = _with("paper_min_force", "sqp", FAST_INTERVALS, max_iter=2)
+    with pytest.raises(SolveError, match=r"paper_min_force\.toml: SQP.*Maximum_Iter"):
         pmplan.solve(problem)
     r = pmplan.solve(problem, raise_on_failure=False)
     assert not r.success and r.status == "Maximum_Iterations_Exceeded", r.status
@@ -186,3 +190,26 @@ def test_every_shipped_problem_same_optimum_or_solve_error(name):
             _with(name, "sqp", SWEEP_INTERVALS)  # the Problem validates itself
         return
     _same_optimum_or_solve_error(name, SWEEP_INTERVALS)
+
+
+def test_sqp_warm_start_from_a_nearby_solution():
+    """After a 2 mm / 1 deg change of the end pose, SQP warm-started from IPOPT's
+    primal-dual solution of the unmoved problem reaches IPOPT's verified optimum of the
+    moved one in at most WARM_ITERATIONS iterations (prs_min_force: 2 at 50 intervals,
+    benchmarks/bench_planner.py --sections warm --backends ipopt,sqp)."""
+    base = _with("prs_min_force", "ipopt", FAST_INTERVALS)
+    first = pmplan.solve(base)
+    delta = np.zeros(base.robot.mechanism.n)
+    delta[:2] = [-0.002, np.radians(-1.0)]
+    moved = dataclasses.replace(base, end=BoundaryState(base.end.eta + delta))
+    tight = dict(moved.transcription.ipopt, tol=REFERENCE_TOL)
+    ref = pmplan.solve(dataclasses.replace(
+        moved, transcription=dataclasses.replace(moved.transcription, ipopt=tight)))  # fmt: skip
+    tr = dataclasses.replace(moved.transcription, solver="sqp", ipopt={})
+    warm = pmplan.solve(dataclasses.replace(moved, transcription=tr), initial_guess=first)
+    assert warm.raw is not None and "t_wall_QP" in warm.raw.stats, "the warm run was not SQP"
+    # the warm NLP keeps the previous one's normalization: compare the terms [SI]
+    for k, v in ref.terms.items():
+        rel = abs(warm.terms[k] - v) / abs(v)
+        assert rel < SAME_OPTIMUM, f"{k}: warm SQP {warm.terms[k]} against IPOPT {v}"
+    assert warm.iterations <= WARM_ITERATIONS, f"warm SQP took {warm.iterations} iterations"

@@ -53,6 +53,13 @@ SQP_DEFAULTS: dict[str, Any] = {
     "tol_du": 1e-6,
 }
 
+#: Warm multipliers below this (absolute, of the scaled NLP) start as zero: an interior
+#: point's multipliers of inactive constraints are small but not zero (IPOPT's ~1e-9),
+#: and qrqp takes a nonzero one as an active constraint. prs_min_force at 50 intervals,
+#: re-solved after a 2 mm / 1 deg change from IPOPT's solution: 2 SQP iterations with
+#: them zeroed, over 45 s without (benchmarks/bench_planner.py --sections warm).
+WARM_MULTIPLIER_FLOOR = 1e-6
+
 #: The QP solvers sqpmethod may use here: CasADi's general sparse or dense conic
 #: plugins. hpipm needs the QP in stage order with only states and controls (the
 #: collocation equalities and limits of an interval as its path constraints), which
@@ -190,7 +197,8 @@ def run_sqp(
     lam_x0: np.ndarray | None = None,
     lam_g0: np.ndarray | None = None,
 ) -> SolverOutput:
-    """Solve ``nlp`` with sqpmethod from x0 (warm with the multipliers, if both given):
+    """Solve ``nlp`` with sqpmethod from x0 (warm with the multipliers, if both given,
+    those below WARM_MULTIPLIER_FLOOR as zero):
     pmplan's options, then the user's (checked at load); bounds: lbx, ubx, lbg, ubg.
     stats: CasADi's (return_status, iter_count, t_wall_QP, t_wall_nlp_*...), success
     only when sqpmethod converged."""
@@ -204,7 +212,9 @@ def run_sqp(
     solver = ca.nlpsol("pmplan_ocp_sqp", "sqpmethod", nlp, opts)
     args: dict[str, Any] = dict(x0=x0, **bounds)
     if lam_x0 is not None and lam_g0 is not None:
-        args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        floor = WARM_MULTIPLIER_FLOOR
+        args.update(lam_x0=np.where(np.abs(lam_x0) < floor, 0.0, lam_x0),
+                    lam_g0=np.where(np.abs(lam_g0) < floor, 0.0, lam_g0))  # fmt: skip
     t0, c0 = time.perf_counter(), time.process_time()
     buf = io.StringIO()
     try:

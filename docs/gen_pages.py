@@ -239,8 +239,9 @@ def problem_page() -> str:
         keys = ", ".join(f"`{k}`" for k in sorted(sections[name]))
         out.append(f"| `[{name}]` | {keys} |")
     out += [
-        "| `[ipopt]` | the solver's own options (IPOPT's, or fatrop's with "
-        '`solver = "fatrop"`), checked by the solver at load |',
+        "| `[ipopt]` | the solver's own options (IPOPT's, fatrop's with "
+        '`solver = "fatrop"`, CasADi sqpmethod\'s with `solver = "sqp"`), checked by the '
+        "solver at load |",
         "| `[design]` | co-design: the robot-file keys a solve may vary (see `[design]` above) |\n",
         f"## A complete problem file: `{EXAMPLE_PROBLEM}`\n",
         _fence((ROOT / EXAMPLE_PROBLEM).read_text(encoding="utf-8"), "toml"),

@@ -213,3 +213,13 @@ def test_sqp_warm_start_from_a_nearby_solution():
         rel = abs(warm.terms[k] - v) / abs(v)
         assert rel < SAME_OPTIMUM, f"{k}: warm SQP {warm.terms[k]} against IPOPT {v}"
     assert warm.iterations <= WARM_ITERATIONS, f"warm SQP took {warm.iterations} iterations"
+
+
+def test_sqpmethods_own_regularization_does_not_converge():
+    """Why pmplan convexifies block by block: with sqpmethod's own "regularize" (a
+    Gershgorin shift of the whole Hessian) the same problem where block-reflect takes 6
+    iterations is not solved in 200: a SolveError with sqpmethod's status."""
+    problem = _with("paper_min_force", "sqp", FAST_INTERVALS, convexify="sqpmethod",
+                    convexify_strategy="regularize")  # fmt: skip
+    r = pmplan.solve(problem, raise_on_failure=False)
+    assert not r.success and r.iterations == SQP_DEFAULTS["max_iter"], (r.status, r.iterations)

@@ -162,16 +162,16 @@ class SqpBackend(SolverBackend):
     every block).
 
     Why these and not others (measured side by side, benchmarks/bench_planner.py
-    --backends ipopt,sqp; tests/test_sqp.py): sqpmethod's own "regularize" did not
-    converge on any shipped problem (a Gershgorin shift: tiny steps), its "eigen-clip" /
-    "eigen-reflect" returned no step; the block-reflected Hessian converges on the small
-    ones (paper_min_force at 5 intervals: 6 iterations, IPOPT's optimum). Of the QP
-    solvers qrqp is the one that solved these QPs at all (osqp diverged, highs stalled,
-    hpipm in stage order did not converge, the dense ones are too large), and it grows
-    steeply with the size: at 50 intervals one QP takes seconds, more than IPOPT's whole
-    solve. So SQP is slower than IPOPT on every shipped problem and not reliable at their
-    sizes: a run that does not converge is a SolveError with sqpmethod's status, never
-    a result, and IPOPT stays the default."""
+    --backends ipopt,sqp; tests/test_sqp.py; docs/performance.md, "SQP"): sqpmethod's
+    own "regularize" (a Gershgorin shift) does not converge on paper_min_force at 5
+    intervals in 200 iterations, the block-reflected Hessian in 6. qrqp is the QP solver
+    that solved these QPs in trials (osqp and highs did not, hpipm needs a stage-wise QP
+    that sqpmethod does not give it, the dense ones are too large), and its QPs grow
+    steeply with the size: at 50 intervals 14 ms to 2.6 s each. So SQP is slower than
+    IPOPT on every shipped problem (6-36x where it converges at 50 intervals) and not
+    reliable at their sizes: a run that does not converge is a SolveError with
+    sqpmethod's status, never a result, and IPOPT stays the default.
+    """
 
     name = "sqp"
     title = "SQP (sqpmethod)"

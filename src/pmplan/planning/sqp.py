@@ -12,14 +12,9 @@ derivatives act per point) and per interval with a free duration, and indefinite
 many blocks (the model's curvature times the limits' multipliers and the forces).
 sqpmethod's QP solvers need a convex QP. Its own "regularize" adds a multiple of the
 identity from a Gershgorin bound of the whole matrix, so large that its steps become
-tiny: on paper_min_force at 5 intervals it stopped 3 % above IPOPT's optimum after
-1,000 iterations. Its "eigen-clip" / "eigen-reflect" returned no step at all. pmplan's
-``BlockReflect`` replaces each block's eigenvalues by their absolute values (at least
-``convexify_margin``): 6 iterations to IPOPT's optimum there.
-``run_sqp`` solves with pmplan's options (``SQP_DEFAULTS``), then the user's (the
-problem's options table, sqpmethod's own options when ``solver = "sqp"``); a run that
-does not converge, or that the solver aborts, returns ``success = False`` and the
-solver's status (the planner turns it into a SolveError), never a result.
+tiny (paper_min_force at 5 intervals: not solved in 200 iterations; tests/test_sqp.py).
+pmplan's ``BlockReflect`` replaces each block's eigenvalues by their absolute values
+(at least ``convexify_margin``): 6 iterations to IPOPT's optimum there.
 """
 
 from __future__ import annotations

@@ -284,3 +284,22 @@ def test_disturbed_receding_horizon_replans_do_not_fail() -> None:
         rel = r.relaxation
         assert rel is not None and rel.verified and rel.first_status in INFEASIBLE, rel
         assert r.verification.max_limit_violation <= p.verify.limit_tol, r.verification
+
+
+def test_control_md_replanning_example_runs_and_relaxes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """docs/control.md's re-planning example, run as written from the repository's root:
+    a feasible measured start re-plans as a plan; phi on its bound accelerating out of
+    the box relaxes, and describe() says what the page says ("phi_d +0.213 rad/s")."""
+    root = PROBLEMS.parent
+    text = (root / "docs" / "control.md").read_text()
+    section = text[text.index("## Re-planning in the loop") :]
+    code = section[section.index("```python\n") + len("```python\n") :]
+    code = code[: code.index("```")]
+    monkeypatch.chdir(root)
+    namespace: dict = {}
+    exec(compile(code, "control.md", "exec"), namespace)
+    plan = namespace["plan"]
+    assert not plan.success and plan.relaxation is not None, "the second start did not relax"
+    assert plan.relaxation.verified, "the relaxed plan did not verify from its relaxed start"
+    said = plan.relaxation.describe()
+    assert said.startswith("phi_d +0.213 rad/s"), f"describe() gives {said!r}, the page another"

@@ -12,7 +12,7 @@ back-solves); "eval ms/it" the evaluations.
 
     .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
         [--before /path/to/old/src] [--only NAME ...]
-        [--sections solve,options,warm,rh,mumps,cflags] [--backends ipopt,sqp]
+        [--sections solve,options,warm,rh,mumps,cflags] [--backends ipopt,sqp,condensed]
         [--timeout 300]
 (degree 3, as shipped). --backends: other solvers beside IPOPT in the solve and warm
 sections (a run over --timeout seconds is stopped and reported as such; the warm rows
@@ -100,7 +100,11 @@ if len(sys.argv) > 4:  # the solver
     tr = dataclasses.replace(p.transcription, solver=sys.argv[4])
     if sys.argv[4] != "ipopt":  # the file's [ipopt] table holds IPOPT's options
         tr = dataclasses.replace(tr, ipopt=ipopt or {})
-    p = dataclasses.replace(p, transcription=tr)
+    try:
+        p = dataclasses.replace(p, transcription=tr)
+    except pmplan.errors.ConfigError as exc:  # a problem the solver refuses
+        print(json.dumps({"refused": exc.reason}))
+        sys.exit(0)
 if len(sys.argv) > 5:  # "lifted" or "inline" outputs
     tr = dataclasses.replace(p.transcription, lifted=sys.argv[5] == "lifted")
     p = dataclasses.replace(p, transcription=tr)
@@ -119,8 +123,12 @@ first = pmplan.solve(p)  # IPOPT's: the nearby primal-dual solution every backen
 delta = np.array([-0.002, np.radians(-1), 0.0])
 moved = dataclasses.replace(p, end=BoundaryState(p.end.eta + delta))
 if solver != "ipopt":
-    moved = dataclasses.replace(moved, transcription=dataclasses.replace(
-        moved.transcription, solver=solver, ipopt={}))
+    try:
+        moved = dataclasses.replace(moved, transcription=dataclasses.replace(
+            moved.transcription, solver=solver, ipopt={}))
+    except pmplan.errors.ConfigError as exc:  # a problem the solver refuses
+        print(json.dumps({"refused": exc.reason}))
+        sys.exit(0)
 if solver != "ipopt":  # warm only (its cold solves: the solve section); the Replanner
     warm = run(moved, initial_guess=first)  # keeps an IPOPT instance
     print(json.dumps({"cold": None, "warm": warm, "replan": None}))
@@ -243,6 +251,9 @@ def _backend_rows(name: str, args, ipopt_runs: list[dict]) -> None:
             if r is None:
                 print(f"  {backend:28s} over {args.timeout:.0f} s (stopped)")
                 break
+            if "refused" in r:
+                print(f"  {backend:28s} refused: {r['refused']}")
+                break
             runs.append(r)
         if len(runs) == args.repeat:
             ratio = _med(runs, "solve") / _med(ipopt_runs, "solve")
@@ -289,6 +300,9 @@ def section_warm(args) -> None:
                 r = _child(WARM, [name, str(args.intervals), backend], timeout=limit)
                 if r is None:
                     print(f"{label:30s} over {args.timeout:.0f} s (stopped)")
+                    break
+                if "refused" in r:
+                    print(f"{label:30s} refused: {r['refused']}")
                     break
                 runs.append(r)
             if len(runs) < args.repeat:

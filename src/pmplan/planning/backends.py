@@ -30,6 +30,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BACKENDS",
+    "CondensedSqpBackend",
     "FatropBackend",
     "IpoptBackend",
     "SolverBackend",
@@ -204,9 +205,71 @@ class SqpBackend(SolverBackend):
                        lam_x0, lam_g0)  # fmt: skip
 
 
+class CondensedSqpBackend(SolverBackend):
+    """An SQP in the jerks alone on dense QPs (``pmplan.planning.condensed``): for a
+    fixed duration the states are affine in the jerks, the NLP's own f, g and compiled
+    derivatives are composed with that map, the condensed Hessian of the Lagrangian is
+    made positive definite, the QPs are solved by daqp. Refused (they are not affine in
+    the jerks or not smooth): a free duration, a [path], [design], lifted = true, and
+    objective terms other than CONDENSED_TERMS (the peak terms' epigraphs did not
+    converge in trials). The options table holds the SQP's options
+    (``pmplan.planning.condensed.CONDENSED_DEFAULTS``)."""
+
+    name = "condensed"
+    title = "condensed SQP (daqp)"
+    #: The objective terms it takes (smooth sums of squares in the jerks' map).
+    CONDENSED_TERMS: ClassVar[tuple[str, ...]] = ("force_l2", "jerk_l2")
+
+    def check_problem(self, c: Any, problem: Problem) -> None:
+        why = None
+        if problem.horizon.free:
+            why = "a free duration makes the states nonlinear in the jerks: use ipopt"
+        elif problem.path is not None:
+            why = "a [path] makes the poses nonlinear in the chain: use ipopt"
+        elif problem.design is not None:
+            why = "[design] is not in the condensed map: use ipopt"
+        elif problem.transcription.lifted:
+            why = "lifted = true is not in the condensed map: use lifted = false"
+        else:
+            other = [k for k in problem.objective if k not in self.CONDENSED_TERMS]
+            if other:
+                why = (f"objective term(s) {', '.join(other)} not supported (only "
+                       f"{', '.join(self.CONDENSED_TERMS)}): use ipopt")  # fmt: skip
+        if why is not None:
+            c.fail("transcription.solver", self.name, why)
+
+    def check_options(self, options: dict[str, Any]) -> None:
+        from pmplan.planning.condensed import check_condensed_options
+
+        check_condensed_options(options)
+
+    def after_build(self, nlp: CollocationNLP) -> None:
+        from pmplan.planning.condensed import cached_map
+
+        cached_map(nlp)
+
+    def effective_options(self, user: dict[str, Any], verbose: bool = False) -> dict[str, Any]:
+        from pmplan.planning.condensed import effective_condensed_options
+
+        return effective_condensed_options(user, verbose)
+
+    def solve(
+        self,
+        nlp: CollocationNLP,
+        verbose: bool,
+        x0: np.ndarray,
+        lam_x0: np.ndarray | None,
+        lam_g0: np.ndarray | None,
+        progress: ProgressCallback | None,
+    ) -> SolverOutput:
+        from pmplan.planning.condensed import run_condensed
+
+        return run_condensed(nlp, nlp.ipopt_options, verbose, x0, lam_x0, lam_g0)
+
+
 #: The solvers by their [transcription] solver name.
 BACKENDS: dict[str, SolverBackend] = {
-    b.name: b for b in (IpoptBackend(), FatropBackend(), SqpBackend())
+    b.name: b for b in (IpoptBackend(), FatropBackend(), SqpBackend(), CondensedSqpBackend())
 }
 
 

@@ -99,7 +99,8 @@ class TranscriptionOptions:
     continuation: coarser interval counts solved first, each level warm-starting the
     next (mesh continuation; empty: solve at ``intervals`` directly); solver: a registered
     backend's name (``pmplan.planning.backends``): "ipopt", "fatrop" (stage-structured;
-    fixed-duration problems without peak terms) or "sqp" (CasADi's sqpmethod); lifted:
+    fixed-duration problems without peak terms), "sqp" (CasADi's sqpmethod) or
+    "condensed" (an SQP in the jerks on dense QPs: fixed-duration force problems); lifted:
     the model's outputs at the points as variables with equalities (a larger NLP, as
     before 0.2) instead of inline (``pmplan.planning.derivatives``)."""
 

@@ -108,6 +108,7 @@ def validate_problem(p: Problem) -> None:
     _check_objective(c, p)
     _check_limits(c, p.limits, p.robot.mechanism)
     _check_transcription(c, p)
+    get_backend(p.transcription.solver).check_problem(c, p)  # e.g. "condensed": fixed T
     c.number("verify.limit_tol", p.verify.limit_tol, lo=0.0, hi=1.0)
     c.number("verify.force_tol", p.verify.force_tol, lo=0.0, hi=1.0)
     c.integer("verify.refine", p.verify.refine, 1, 100)

@@ -15,6 +15,11 @@ active (a row the step violates is added and the QP solved again). Steps are dam
 a line search on the l1 merit function; the run stops when the condensed KKT
 conditions (stationarity, feasibility, inf-norms of the scaled NLP) hold to ``tol``.
 The multipliers are mapped back to the NLP's (the dynamics' by the adjoint solve).
+
+The dense products (150 x 1959 at 50 intervals) are too small to gain from BLAS
+threads, and on a busy machine OpenBLAS's threads wait for each other (warm re-solves of
+0.16-0.17 s against 0.02-0.04 s single-threaded, docs/performance.md): the run holds
+BLAS to one thread (threadpoolctl), whatever the process's setting.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from threadpoolctl import ThreadpoolController
 
 from pmplan.planning.solver import SolverOutput
 from pmplan.planning.solver_options import SolverOptionError
@@ -349,6 +355,16 @@ def cached_map(nlp: CollocationNLP) -> CondensedMap:
     return cm
 
 
+_BLAS: list[ThreadpoolController] = []
+
+
+def _blas() -> ThreadpoolController:
+    """The BLAS libraries loaded (found once, on the first run)."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0]
+
+
 def run_condensed(
     nlp: CollocationNLP,
     user: dict[str, Any],
@@ -361,6 +377,19 @@ def run_condensed(
     multipliers when both are given). x: the full scaled w; lam_x, lam_g: the NLP's
     multipliers; stats: success, return_status, iter_count, qp_solves (with the re-solves
     of screening), qp_rows (the rows that entered a QP), t_wall_QP [s], t_proc_solve [s]."""
+    with _blas().limit(limits=1, user_api="blas"):
+        return _run_condensed(nlp, user, verbose, x0, lam_x0, lam_g0)
+
+
+def _run_condensed(
+    nlp: CollocationNLP,
+    user: dict[str, Any],
+    verbose: bool,
+    x0: np.ndarray,
+    lam_x0: np.ndarray | None,
+    lam_g0: np.ndarray | None,
+) -> SolverOutput:
+    """``run_condensed`` with BLAS at one thread."""
     t0, c0 = time.perf_counter(), time.process_time()
     opts = effective_condensed_options(user, verbose)
     cm = cached_map(nlp)

@@ -204,3 +204,26 @@ def test_warm_re_solve_after_a_small_change():
     for k, v in cold.terms.items():  # the warm NLP keeps the previous normalization
         rel = abs(warm.terms[k] - v) / abs(v)
         assert rel < WARM_SAME, f"{k}: warm {warm.terms[k]} against cold {v}"
+
+
+def test_the_run_holds_blas_to_one_thread(monkeypatch):
+    """The SQP's dense products run with BLAS at one thread (threadpoolctl), whatever the
+    process's setting, and the setting is restored after the run."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import pmplan.planning.condensed as cd
+
+    seen: list[list[int]] = []
+    inner = cd._run_condensed
+
+    def spy(*args, **kwargs):
+        seen.append([lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"])
+        return inner(*args, **kwargs)
+
+    monkeypatch.setattr(cd, "_run_condensed", spy)
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+        pmplan.solve(_with("prs_min_force", "condensed", 5))
+        after = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    assert seen and all(n == 1 for n in seen[0]), f"BLAS threads during the run: {seen}"
+    assert after == before, f"BLAS threads {before} before the run, {after} after"

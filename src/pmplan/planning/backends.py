@@ -112,8 +112,7 @@ class IpoptBackend(SolverBackend):
         if progress is not None:
             opts.update(iteration_callback_options(progress, nlp.nlp, nlp.lbx, nlp.ubx,
                                                    nlp.lbg, nlp.ubg))  # fmt: skip
-        bounds = dict(lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
-        return run_ipopt(nlp.nlp, opts, bounds, x0, lam_x0, lam_g0)
+        return run_ipopt(nlp.nlp, opts, nlp.bounds, x0, lam_x0, lam_g0)
 
 
 class FatropBackend(SolverBackend):
@@ -149,8 +148,7 @@ class FatropBackend(SolverBackend):
         from pmplan.planning.solver import run_fatrop
         from pmplan.planning.stages import stage_order
 
-        bounds = dict(lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
-        return run_fatrop(nlp.nlp, stage_order(nlp), nlp.ipopt_options, verbose, bounds, x0,
+        return run_fatrop(nlp.nlp, stage_order(nlp), nlp.ipopt_options, verbose, nlp.bounds, x0,
                           lam_x0, lam_g0)  # fmt: skip
 
 
@@ -200,8 +198,7 @@ class SqpBackend(SolverBackend):
     ) -> SolverOutput:
         from pmplan.planning.sqp import run_sqp
 
-        bounds = dict(lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
-        return run_sqp(nlp.nlp, nlp.derivatives, nlp.ipopt_options, verbose, bounds, x0,
+        return run_sqp(nlp.nlp, nlp.derivatives, nlp.ipopt_options, verbose, nlp.bounds, x0,
                        lam_x0, lam_g0)  # fmt: skip
 
 

@@ -185,8 +185,7 @@ class Replanner:
             result = self._solve_relaxed(nlp, x0, lam_x0, lam_g0, raise_on_failure)
         else:
             warm = lam_x0 is not None and lam_g0 is not None
-            bounds = dict(lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
-            out = call_ipopt(self._solver(warm), bounds, np.clip(x0, nlp.lbx, nlp.ubx),
+            out = call_ipopt(self._solver(warm), nlp.bounds, np.clip(x0, nlp.lbx, nlp.ubx),
                              lam_x0, lam_g0)  # fmt: skip
             raw = nlp.raw_solution(out.x, out.stats, out.f, out.elapsed, out.lam_x, out.lam_g)
             if raw.status in INFEASIBLE_STATUSES and self.relax == "on_failure":

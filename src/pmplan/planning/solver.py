@@ -86,6 +86,20 @@ class SolverOutput:
     stats: dict[str, Any]
     elapsed: float
 
+    @classmethod
+    def of(cls, sol: dict[str, Any], stats: dict[str, Any], elapsed: float) -> SolverOutput:
+        """The output of an nlpsol call's result ``sol`` (x, lam_x, lam_g, f)."""
+        x, lx, lg = (np.asarray(sol[k]).ravel() for k in ("x", "lam_x", "lam_g"))
+        return cls(x, lx, lg, float(sol["f"]), stats, elapsed)
+
+    @classmethod
+    def raised(cls, x0: np.ndarray, n_g: int, status: str, t0: float) -> SolverOutput:
+        """A solver that raised instead of returning a status (started at perf_counter
+        ``t0``): not successful, x = x0, zero multipliers (n_g constraints), f = nan."""
+        stats = {"success": False, "return_status": status, "iter_count": -1}
+        return cls(x0.copy(), np.zeros_like(x0), np.zeros(n_g), np.nan, stats,
+                   time.perf_counter() - t0)  # fmt: skip
+
 
 def run_fatrop(
     nlp: dict[str, ca.MX],
@@ -122,10 +136,7 @@ def run_fatrop(
     try:
         sol = solver(**args)
     except RuntimeError as exc:  # fatrop raises where IPOPT returns a status
-        stats = {"success": False, "return_status": f"fatrop error: {str(exc)[-200:]}",
-                 "iter_count": -1}  # fmt: skip
-        return SolverOutput(x0.copy(), np.zeros_like(x0), np.zeros(gp.size), np.nan, stats,
-                            time.perf_counter() - t0)  # fmt: skip
+        return SolverOutput.raised(x0, gp.size, f"fatrop error: {str(exc)[-200:]}", t0)
     elapsed = time.perf_counter() - t0
     stats = dict(solver.stats())
     stats["t_proc_solve"] = time.process_time() - c0
@@ -164,14 +175,7 @@ def call_ipopt(
     elapsed = time.perf_counter() - t0
     stats = dict(solver.stats())
     stats["t_proc_solve"] = time.process_time() - c0  # CPU time of the whole solver call
-    return SolverOutput(
-        np.asarray(sol["x"]).ravel(),
-        np.asarray(sol["lam_x"]).ravel(),
-        np.asarray(sol["lam_g"]).ravel(),
-        float(sol["f"]),
-        stats,
-        elapsed,
-    )
+    return SolverOutput.of(sol, stats, elapsed)
 
 
 def run_ipopt(

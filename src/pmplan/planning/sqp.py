@@ -216,10 +216,7 @@ def run_sqp(
         with contextlib.nullcontext() if verbose else contextlib.redirect_stdout(buf):
             sol = solver(**args)
     except RuntimeError as exc:  # e.g. an evaluation error inside the solver
-        stats = {"success": False, "return_status": f"sqpmethod error: {str(exc)[-200:]}",
-                 "iter_count": -1}  # fmt: skip
-        return SolverOutput(x0.copy(), np.zeros_like(x0), np.zeros(n_g), np.nan, stats,
-                            time.perf_counter() - t0)  # fmt: skip
+        return SolverOutput.raised(x0, n_g, f"sqpmethod error: {str(exc)[-200:]}", t0)
     elapsed = time.perf_counter() - t0
     try:
         stats = dict(solver.stats())
@@ -227,11 +224,4 @@ def run_sqp(
         stats = {"success": False, "return_status": "sqpmethod: no status", "iter_count": -1}
     stats["t_proc_solve"] = time.process_time() - c0
     stats["success"] = bool(stats.get("success", False))
-    return SolverOutput(
-        np.asarray(sol["x"]).ravel(),
-        np.asarray(sol["lam_x"]).ravel(),
-        np.asarray(sol["lam_g"]).ravel(),
-        float(sol["f"]),
-        stats,
-        elapsed,
-    )
+    return SolverOutput.of(sol, stats, elapsed)

@@ -96,6 +96,11 @@ class CollocationNLP:
     derivatives: dict[str, ca.Function]  # nlpsol's jac_g and hess_lag
 
     @property
+    def bounds(self) -> dict[str, np.ndarray]:
+        """nlpsol's bounds: lbx, ubx (n_variables,), lbg, ubg (n_constraints,)."""
+        return dict(lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+
+    @property
     def n_variables(self) -> int:
         """Number of decision variables."""
         return int(self.x0.size)

@@ -320,7 +320,7 @@ class MPC:
         Ac[:, n:, n:] = -Finv @ Fed[mid]
         Bc = np.zeros((k, 2 * n, m))
         Bc[:, n:, :] = Finv
-        big = np.zeros((k, 3 * n, 3 * n))
+        big = np.zeros((k, 2 * n + m, 2 * n + m))  # [A B; 0 0] Ts: state (2n), force (m)
         big[:, : 2 * n, : 2 * n] = Ac * Ts
         big[:, : 2 * n, 2 * n :] = Bc * Ts
         E = sla.expm(big)

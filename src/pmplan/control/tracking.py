@@ -499,7 +499,7 @@ class _MPCLaw:
             "sample_time_s": o.sample_time,
             "bandwidth_Hz": o.bandwidth,
             "damping": o.damping,
-            "f_max_N": None if self.mpc.f_max is None else self.mpc.f_max,
+            "f_max_N": self.mpc.f_max,
             "observer_gain": o.observer_gain,
             "steps": st.steps,
             "closed_form_steps": st.closed_form,

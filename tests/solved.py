@@ -1,12 +1,27 @@
-"""Small solved result directories shared by the control tests (not a test module)."""
+"""Small solved result directories shared by the control tests, and the shipped problems
+with another solver (not a test module)."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from pmplan.cli.app import main
+from pmplan.planning.problem import Problem
+from pmplan.planning.problem_file import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def shipped_with_solver(name: str, solver: str, intervals: int, **options: float | str) -> Problem:
+    """problems/NAME.toml at ``intervals`` without continuation, solved by ``solver`` with
+    ``options`` (added to the file's options for IPOPT, alone for another solver)."""
+    problem = load_problem(ROOT / "problems" / f"{name}.toml")
+    opts = {**problem.transcription.ipopt, **options} if solver == "ipopt" else dict(options)
+    tr = dataclasses.replace(problem.transcription, intervals=intervals, continuation=(),
+                             solver=solver, ipopt=opts)  # fmt: skip
+    return dataclasses.replace(problem, transcription=tr)
+
 
 #: The paper's poses in 0.5 s, minimum integral of f^T f, on a coarse grid (seconds to solve).
 MIN_FORCE = """robot = "paper"

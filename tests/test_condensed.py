@@ -21,9 +21,9 @@ from pmplan.errors import ConfigError, SolveError
 from pmplan.mechanisms.pur_psr.params import PhysicalConsistencyWarning
 from pmplan.planning.condensed import CONDENSED_DEFAULTS, condensed_map
 from pmplan.planning.problem import BoundaryState
-from pmplan.planning.problem_file import load_problem
 from pmplan.planning.transcription import build
 from tests.cli_run import run
+from tests.solved import shipped_with_solver
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: the fixed-duration force problems the backend is for
@@ -57,12 +57,7 @@ WARM_SAME = 1e-4
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
 
-def _with(name: str, solver: str, intervals: int, **options: float | str):
-    problem = load_problem(PROBLEMS / f"{name}.toml")
-    opts = {**problem.transcription.ipopt, **options} if solver == "ipopt" else dict(options)
-    tr = dataclasses.replace(problem.transcription, intervals=intervals, continuation=(),
-                             solver=solver, ipopt=opts)  # fmt: skip
-    return dataclasses.replace(problem, transcription=tr)
+_with = shipped_with_solver
 
 
 def _closed_form_states(x_start: np.ndarray, U: np.ndarray, h: float, tau: np.ndarray):

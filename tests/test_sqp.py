@@ -26,6 +26,7 @@ from pmplan.planning.solver_options import SolverOptionError, check_solver_optio
 from pmplan.planning.sqp import SQP_DEFAULTS, sqp_derivatives
 from pmplan.planning.transcription import build
 from tests.cli_run import run
+from tests.solved import shipped_with_solver
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: the two solvers' objectives (relative)
@@ -52,12 +53,7 @@ WARM_ITERATIONS = 5
 warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
 
-def _with(name: str, solver: str, intervals: int, **options: float | str):
-    problem = load_problem(PROBLEMS / f"{name}.toml")
-    opts = {**problem.transcription.ipopt, **options} if solver == "ipopt" else dict(options)
-    tr = dataclasses.replace(problem.transcription, intervals=intervals, continuation=(),
-                             solver=solver, ipopt=opts)  # fmt: skip
-    return dataclasses.replace(problem, transcription=tr)
+_with = shipped_with_solver
 
 
 def _same_optimum_or_solve_error(name: str, intervals: int) -> str:

@@ -117,13 +117,24 @@ class Replanner:
         self.build_time = time.perf_counter() - t0
         self.last: Result | None = None
 
+    def _instance(
+        self,
+        cache: dict[bool, ca.Function],
+        nlp: dict[str, ca.MX],
+        derivatives: dict[str, ca.Function],
+        warm: bool,
+    ) -> ca.Function:
+        """cache[warm]: the IPOPT instance of nlp (cold or warm-start options), created on
+        first use."""
+        if warm not in cache:
+            opts = ipopt_options(self.nlp.ipopt_options, derivatives, False, warm,
+                                 free_duration=not self._fixed)  # fmt: skip
+            cache[warm] = ipopt_solver(nlp, opts)
+        return cache[warm]
+
     def _solver(self, warm: bool) -> ca.Function:
         """The IPOPT instance (cold or warm-start options), created on first use."""
-        if warm not in self._solvers:
-            opts = ipopt_options(self.nlp.ipopt_options, self.nlp.derivatives, False, warm,
-                                 free_duration=not self._fixed)  # fmt: skip
-            self._solvers[warm] = ipopt_solver(self.nlp.nlp, opts)
-        return self._solvers[warm]
+        return self._instance(self._solvers, self.nlp.nlp, self.nlp.derivatives, warm)
 
     def problem_for(
         self,
@@ -206,12 +217,8 @@ class Replanner:
 
     def _relaxed_solver(self, warm: bool) -> ca.Function:
         """The relaxed NLP's IPOPT instance (cold or warm options), created on first use."""
-        if warm not in self._relaxed_solvers:
-            rel = self._relaxed()
-            opts = ipopt_options(self.nlp.ipopt_options, rel.derivatives, False, warm,
-                                 free_duration=not self._fixed)  # fmt: skip
-            self._relaxed_solvers[warm] = ipopt_solver(rel.nlp, opts)
-        return self._relaxed_solvers[warm]
+        rel = self._relaxed()
+        return self._instance(self._relaxed_solvers, rel.nlp, rel.derivatives, warm)
 
     def _solve_relaxed(
         self,

@@ -33,8 +33,8 @@ warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 
 #: paper_min_time is not here (another local optimum, below); paper_min_deformation
 #: neither: its model compiled with second derivatives takes about 2 min to compile (once,
-#: cached), fatrop's solve at 20 intervals about 9 s, and it ends in other local optima
-#: (0.13 % below IPOPT's at tol = 1e-9 at 20 intervals; benchmarks/bench_fatrop.py).
+#: cached); then fatrop reaches IPOPT's optimum at 20 and 50 intervals (within 0.003 %,
+#: 0.7 / 2.3 s; benchmarks/bench_fatrop.py --only paper_min_deformation).
 SAME_BY_BOTH = [
     "paper_min_force",
     "paper_min_force_jerk_limited",

@@ -29,6 +29,11 @@ PEAK_BOUND_TOL = 5e-3
 MIN_FORCE_GAIN = 0.02
 #: Force-minimizing problems: objective change between 20 and 50 intervals (relative).
 MESH_TOL = 5e-3
+#: An optimum IPOPT reports at pmplan's tol = 1e-6 moves at most this much (relative) when
+#: the tolerance is tightened 100x (TIGHT_TOL): it is converged, not a stop on the way.
+CONVERGED_REL = 1e-3
+#: The 100x tighter tolerance of the convergence checks.
+TIGHT_TOL = 1e-8
 #: Limits on the dense grid: at most this relative violation.
 LIMIT_TOL = 5e-3
 #: The initial guess against the quintic at 20 intervals, relative to the span.
@@ -204,6 +209,79 @@ def test_min_deformation_lowers_the_deformation():
 
     mine, other = integral(result.trajectory), integral(ref.trajectory)
     assert mine < other, f"deformation integral {mine:.3e} not below min-force's {other:.3e}"
+
+
+def _tight(problem, intervals: int | None = None, **ipopt):
+    """problem at tol = TIGHT_TOL (the file's other options kept), at ``intervals``."""
+    tr = problem.transcription
+    tr = dataclasses.replace(tr, intervals=intervals or tr.intervals,
+                             ipopt={**tr.ipopt, "tol": TIGHT_TOL, **ipopt})  # fmt: skip
+    return dataclasses.replace(problem, transcription=tr)
+
+
+def _moved(a, b) -> float:
+    return abs(a.objective - b.objective) / abs(b.objective)
+
+
+def test_min_deformation_is_converged_at_the_default_tolerance():
+    # the shipped problem solved as shipped against the same at a 100x tighter tolerance
+    # (without the jerk limit, as before, 0.1593 against 0.1356 at 20 intervals)
+    problem, result = solved("paper_min_deformation")
+    tight = pmplan.solve(_tight(problem))
+    print(f"paper_min_deformation: {result.objective:.6f} at tol 1e-6, {tight.objective:.6f} "
+          f"at {TIGHT_TOL:g} ({result.iterations} / {tight.iterations} iterations)")  # fmt: skip
+    assert _moved(result, tight) < CONVERGED_REL, (
+        f"paper_min_deformation: objective {result.objective:.6f} at pmplan's tolerance, "
+        f"{tight.objective:.6f} at {TIGHT_TOL:g}: stopped before the optimum"
+    )
+
+
+@pytest.mark.slow
+def test_min_deformation_converges_at_50_intervals_and_with_the_mesh():
+    problem, coarse = solved("paper_min_deformation")
+    fine = pmplan.solve(_at(problem, 50))
+    tight = pmplan.solve(_tight(problem, 50))
+    adaptive = pmplan.solve(_tight(problem, 50, mu_strategy="adaptive"))
+    print(f"paper_min_deformation at 50 intervals: {fine.objective:.6f} ({fine.iterations} "
+          f"iterations), tol {TIGHT_TOL:g}: {tight.objective:.6f} ({tight.iterations}), "
+          f"adaptive barrier: {adaptive.objective:.6f} ({adaptive.iterations}); "
+          f"20 intervals: {coarse.objective:.6f}")  # fmt: skip
+    assert _moved(fine, tight) < CONVERGED_REL, (
+        f"50 intervals: {fine.objective:.6f} at tol 1e-6, {tight.objective:.6f} at {TIGHT_TOL:g}"
+    )
+    assert _moved(adaptive, tight) < CONVERGED_REL, (
+        f"the adaptive barrier ends at {adaptive.objective:.6f}, the monotone {tight.objective:.6f}"
+    )
+    assert _moved(coarse, fine) < MESH_TOL, (
+        f"objective {coarse.objective:.6f} / {fine.objective:.6f} at 20 / 50 intervals"
+    )
+    check_limits_and_boundaries(problem, fine)
+
+
+@pytest.mark.slow
+def test_min_deformation_without_the_jerk_limit_is_ill_posed():
+    # what problems/README.md ("Why the limits") says of the problem without its limits:
+    # the optimum's jerk grows and its objective falls as the mesh is refined (each
+    # converged, tol 1e-9), far from the guess in the scaled variables, and IPOPT's
+    # tol = 1e-6 stops on the way
+    problem = _unregularized(load_problem(PROBLEMS / "paper_min_deformation.toml"))
+    runs = {n: pmplan.solve(_tight(problem, n, tol=1e-9, max_iter=3000), raise_on_failure=False)
+            for n in (10, 20)}  # fmt: skip
+    early = pmplan.solve(_at(problem, 20), raise_on_failure=False)
+    limit = load_problem(PROBLEMS / "paper_min_deformation.toml").limits.eta_ddd_max
+    # the peak jerk in multiples of the shipped limit (the quintic's peak jerk)
+    jerk = {n: float(np.max(np.abs(r.raw.U).max(axis=1) / limit)) for n, r in runs.items()}
+    obj = {n: r.objective for n, r in runs.items()}
+    far = float(np.max(np.abs(runs[20].raw.w)))
+    print(f"without the limits: objective {obj}, peak jerk {jerk} x the quintic's, peak force "
+          f"{float(np.max(runs[20].peak_forces)):.0f} N, iterations "
+          f"{ {n: r.iterations for n, r in runs.items()} }, largest scaled variable {far:.3g}; "
+          f"at tol 1e-6 and 20 intervals {early.objective:.4f}")  # fmt: skip
+    assert all(r.status == "Solve_Succeeded" for r in runs.values()), "not converged"
+    assert obj[20] < 0.5 * obj[10], f"objective {obj} does not fall with the mesh"
+    assert jerk[10] > 10 and jerk[20] > 2 * jerk[10], f"peak jerk {jerk}: not growing"
+    assert far > 100, f"the optimum within {far:.3g} scales of zero: scaled as the guess"
+    assert early.objective > 1.05 * obj[20], f"tol 1e-6 converged there: {early.objective}"
 
 
 def _energy(result) -> float:

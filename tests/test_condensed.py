@@ -15,15 +15,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
+from cli_run import run
+from solved import shipped_with_solver
 
 import pmplan
 from pmplan.errors import ConfigError, SolveError
 from pmplan.mechanisms.pur_psr.params import PhysicalConsistencyWarning
-from pmplan.planning.condensed import CONDENSED_DEFAULTS, condensed_map
+from pmplan.planning.condensed import CONDENSED_DEFAULTS, condensed_map, hessian_chunks
 from pmplan.planning.problem import BoundaryState
 from pmplan.planning.transcription import build
-from tests.cli_run import run
-from tests.solved import shipped_with_solver
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: the fixed-duration force problems the backend is for
@@ -44,6 +45,8 @@ REFERENCE_TOL = 1e-9
 #: the affine map against the closed-form chain (scaled states) and the NLP's
 #: dynamics rows at the mapped w
 MAP_TOL = 1e-10
+#: the chunked Hessian product against the dense one (round-off, relative)
+CHUNK_TOL = 1e-13
 #: NLP stationarity (inf-norm, scaled) with the mapped-back multipliers: the SQP's tol
 #: times a margin (the QP's multipliers are exact at the QP's solution, the last step
 #: moves w by up to tol)
@@ -76,6 +79,27 @@ def _closed_form_states(x_start: np.ndarray, U: np.ndarray, h: float, tau: np.nd
                    z[1] + z[2] * h + U[:, k] * h**2 / 2, z[2] + U[:, k] * h)  # fmt: skip
         z = np.stack([p, v, a])
     return X, z.ravel()
+
+
+def test_chunked_hessian_product_is_the_dense_product():
+    """M' H M by row chunks (hessian_chunks: each chunk's rows of M and H M cut after its
+    last jerk) equals the dense product, for a seeded random H with the sparsity of the
+    NLP's Hessian of the Lagrangian (to CHUNK_TOL of the largest entry)."""
+    nlp = build(_with("paper_min_force_jerk_limited", "condensed", FAST_INTERVALS))
+    cm = condensed_map(nlp)
+    rows, cols = (np.asarray(v) for v in nlp.derivatives["hess_lag"].sparsity_out(0).get_triplet())
+    rng = np.random.default_rng(1)
+    U = sp.csr_matrix((rng.normal(size=rows.size), (rows, cols)), shape=(nlp.n_variables,) * 2)
+    H = U + U.T
+    chunks = hessian_chunks(H, cm.M)
+    HM = np.asarray(H @ cm.M)
+    got = np.zeros((cm.M.shape[1],) * 2)
+    for r, c in chunks:
+        got[:c, :c] += cm.M[r, :c].T @ HM[r, :c]
+    want = cm.M.T @ HM
+    err = np.abs(got - want).max() / np.abs(want).max()
+    assert err < CHUNK_TOL, f"chunked M' H M differs from the dense product by {err:.2e}"
+    assert max(c for _, c in chunks) == cm.M.shape[1] and len(chunks) > 1, "no chunking"
 
 
 def test_affine_map_is_the_exact_chain():

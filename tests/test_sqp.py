@@ -15,6 +15,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from cli_run import run
+from solved import shipped_with_solver
 
 import pmplan
 from pmplan.errors import ConfigError, SolveError
@@ -25,8 +27,6 @@ from pmplan.planning.problem_file import load_problem
 from pmplan.planning.solver_options import SolverOptionError, check_solver_options
 from pmplan.planning.sqp import SQP_DEFAULTS, sqp_derivatives
 from pmplan.planning.transcription import build
-from tests.cli_run import run
-from tests.solved import shipped_with_solver
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: the two solvers' objectives (relative)

@@ -35,10 +35,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from threadpoolctl import ThreadpoolController
 
+from pmplan.planning.progress import IterationInfo
 from pmplan.planning.solver import SolverOutput
 from pmplan.planning.solver_options import SolverOptionError
 
 if TYPE_CHECKING:
+    from pmplan.planning.progress import ProgressCallback
     from pmplan.planning.transcription import CollocationNLP
 
 __all__ = [
@@ -47,6 +49,7 @@ __all__ = [
     "check_condensed_options",
     "condensed_map",
     "effective_condensed_options",
+    "hessian_chunks",
     "run_condensed",
 ]
 
@@ -117,6 +120,7 @@ class CondensedMap:
     other_rows: np.ndarray
     A_state: sp.csc_matrix
     lu: Any
+    chunks: list[tuple[np.ndarray, int]] | None = None
 
     def w(self, v: np.ndarray) -> np.ndarray:
         """The NLP's decision vector (n_w,) of the scaled jerks v (n_u,)."""
@@ -161,6 +165,22 @@ def condensed_map(nlp: CollocationNLP) -> CondensedMap:
     w0[states] = lu.solve(-(b + J_dyn[:, start] @ w0[start]))
     M[states] = lu.solve(-np.asarray(J_dyn[:, u].todense()))
     return CondensedMap(w0, M, u, states, start, dyn, other, A_state, lu)
+
+
+def hessian_chunks(H: sp.spmatrix, M: np.ndarray) -> list[tuple[np.ndarray, int]]:
+    """The rows of w where H (n_w, n_w; symmetric, its sparsity) has entries, in chunks of
+    rows (a chunk's rows, c) whose rows of M and of H M vanish beyond column c (the
+    jerks up to the rows' interval): M' H M = sum over chunks of
+    M[rows, :c]' (H M)[rows, :c]. Chunks by c; from the sparsity, exact."""
+    Hs = sp.csr_matrix(H)
+    rows = np.flatnonzero(np.diff(Hs.indptr) > 0)
+    nz = M != 0.0
+    last_m = np.where(nz.any(axis=1), M.shape[1] - np.argmax(nz[:, ::-1], axis=1), 0)
+    pattern = sp.csr_matrix((np.ones(Hs.nnz), Hs.indices, Hs.indptr), shape=Hs.shape)
+    reach = np.asarray(pattern @ nz.astype(float)) != 0.0  # where H M can be nonzero
+    last_hm = np.where(reach.any(axis=1), M.shape[1] - np.argmax(reach[:, ::-1], axis=1), 0)
+    c = np.maximum(last_m, last_hm)[rows]
+    return [(rows[c == k], int(k)) for k in np.unique(c) if k > 0]
 
 
 @dataclass
@@ -239,13 +259,20 @@ class _Condensed:
 
     def hessian(self, w: np.ndarray, lam_o: np.ndarray) -> np.ndarray:
         """M' H_L M (n_u, n_u), its eigenvalues raised to hessian_floor times the largest;
-        the dynamics (linear) get zero multipliers."""
+        the dynamics (linear) get zero multipliers. The product by row chunks
+        (``hessian_chunks``): a state depends on the jerks up to its interval only."""
         lam_g = np.zeros(self.nlp.n_constraints)
         lam_g[self.cm.other_rows] = lam_o
         Hu = sp.csr_matrix(self.nlp.derivatives["hess_lag"](w, self.p, 1.0, lam_g).sparse())
-        M = self.cm.M  # hess_lag gives the upper triangle U: H = U + U' - diag(U)
-        A = M.T @ (Hu @ M)
-        Hc = A + A.T - (M.T * Hu.diagonal()) @ M
+        H = Hu + Hu.T - sp.diags(Hu.diagonal())  # hess_lag gives the upper triangle U
+        M = self.cm.M
+        if self.cm.chunks is None:
+            self.cm.chunks = hessian_chunks(H, M)
+        HM = np.asarray(H @ M)
+        Hc = np.zeros((self.n_u, self.n_u))
+        for rows, c in self.cm.chunks:
+            Hc[:c, :c] += M[rows, :c].T @ HM[rows, :c]
+        Hc = 0.5 * (Hc + Hc.T)
         ev, V = np.linalg.eigh(Hc)
         floor = float(self.opts["hessian_floor"]) * max(float(ev.max()), 1e-12)
         return np.asarray((V * np.maximum(ev, floor)) @ V.T)
@@ -372,13 +399,16 @@ def run_condensed(
     x0: np.ndarray,
     lam_x0: np.ndarray | None = None,
     lam_g0: np.ndarray | None = None,
+    progress: ProgressCallback | None = None,
 ) -> SolverOutput:
     """The condensed SQP (module docstring) on ``nlp`` from x0's jerks (warm with the
-    multipliers when both are given). x: the full scaled w; lam_x, lam_g: the NLP's
+    multipliers when both are given); progress: called with an IterationInfo at every
+    iterate (the scaled NLP's objective and largest violation; the dynamics hold by
+    construction, the jerks' bounds by clipping). x: the full scaled w; lam_x, lam_g: the NLP's
     multipliers; stats: success, return_status, iter_count, qp_solves (with the re-solves
     of screening), qp_rows (the rows that entered a QP), t_wall_QP [s], t_proc_solve [s]."""
     with _blas().limit(limits=1, user_api="blas"):
-        return _run_condensed(nlp, user, verbose, x0, lam_x0, lam_g0)
+        return _run_condensed(nlp, user, verbose, x0, lam_x0, lam_g0, progress)
 
 
 def _run_condensed(
@@ -388,6 +418,7 @@ def _run_condensed(
     x0: np.ndarray,
     lam_x0: np.ndarray | None,
     lam_g0: np.ndarray | None,
+    progress: ProgressCallback | None = None,
 ) -> SolverOutput:
     """``run_condensed`` with BLAS at one thread."""
     t0, c0 = time.perf_counter(), time.process_time()
@@ -412,6 +443,8 @@ def _run_condensed(
         kkt, pr = float(np.max(np.abs(stat))), float(np.max(viol, initial=0.0))
         if log:
             print(f"condensed {it:3d} f={f:.10g} stat={kkt:.2e} viol={pr:.2e} qps={cd.n_qp}")
+        if progress is not None:
+            progress(IterationInfo(it, f, pr, time.perf_counter() - t0))
         if kkt <= tol and pr <= tol and (it > 0 or lam_x0 is not None):
             status = "Solve_Succeeded"
             break

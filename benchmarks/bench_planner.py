@@ -14,9 +14,11 @@ back-solves); "eval ms/it" the evaluations.
         [--before /path/to/old/src] [--only NAME ...]
         [--sections solve,options,warm,rh,mumps,cflags] [--backends ipopt,sqp,condensed]
         [--timeout 300]
-(degree 3, as shipped). --backends: other solvers beside IPOPT in the solve and warm
-sections (a run over --timeout seconds is stopped and reported as such; the warm rows
-of another backend: its warm re-solve from IPOPT's solution of the unmoved problem).
+(degree 3, as shipped). The first rows are IPOPT's (``solver = "ipopt"``, whatever the
+default); --backends: other solvers beside IPOPT in the solve and warm sections ("auto":
+pmplan's default, the file's options as shipped; a run over --timeout seconds is stopped
+and reported as such; the warm rows of another backend: its warm re-solve from IPOPT's
+solution of the unmoved problem).
 
 Sections: solve (every shipped problem; with --before, the same with that source tree
 side by side and the ratio), options (every problem with lifted / inline outputs and
@@ -72,8 +74,8 @@ def load(name, n, ipopt=None, timing=False):
         tr = dataclasses.replace(tr, continuation=())
     # IPOPT's own timing statistics (parsed by the parent: its linear algebra)
     stats = {"print_timing_statistics": "yes", "print_level": 3} if timing else {}
-    tr = dataclasses.replace(tr, ipopt={**tr.ipopt, **stats, **(ipopt or {})})
-    return dataclasses.replace(p, transcription=tr)
+    tr = dataclasses.replace(tr, ipopt={**tr.ipopt, **stats, **(ipopt or {})}, solver="ipopt")
+    return dataclasses.replace(p, transcription=tr)  # IPOPT's rows: IPOPT, not the default
 
 def run(problem, **kw):
     c0 = time.process_time()
@@ -98,7 +100,9 @@ ipopt = json.loads(sys.argv[3]) if len(sys.argv) > 3 else None
 p = load(name, n, ipopt, timing=len(sys.argv) <= 4 or sys.argv[4] == "ipopt")
 if len(sys.argv) > 4:  # the solver
     tr = dataclasses.replace(p.transcription, solver=sys.argv[4])
-    if sys.argv[4] != "ipopt":  # the file's [ipopt] table holds IPOPT's options
+    if sys.argv[4] == "auto":  # the default: the file's [ipopt] table as shipped
+        tr = dataclasses.replace(tr, ipopt=load(name, n).transcription.ipopt)
+    elif sys.argv[4] != "ipopt":  # the file's [ipopt] table holds IPOPT's options
         tr = dataclasses.replace(tr, ipopt=ipopt or {})
     try:
         p = dataclasses.replace(p, transcription=tr)
@@ -123,9 +127,10 @@ first = pmplan.solve(p)  # IPOPT's: the nearby primal-dual solution every backen
 delta = np.array([-0.002, np.radians(-1), 0.0])
 moved = dataclasses.replace(p, end=BoundaryState(p.end.eta + delta))
 if solver != "ipopt":
-    try:
+    try:  # auto: the file's options table as shipped; another solver: its defaults
+        opts = moved.transcription.ipopt if solver == "auto" else {}
         moved = dataclasses.replace(moved, transcription=dataclasses.replace(
-            moved.transcription, solver=solver, ipopt={}))
+            moved.transcription, solver=solver, ipopt=opts))
     except pmplan.errors.ConfigError as exc:  # a problem the solver refuses
         print(json.dumps({"refused": exc.reason}))
         sys.exit(0)

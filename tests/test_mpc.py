@@ -66,9 +66,16 @@ VISCOUS, COULOMB, F_LIMIT = 50.0, 5.0, 400.0
 F_BINDING = 310.0
 
 
+#: The plan these tests were measured on: IPOPT's (an interior point, its theta inside the
+#: box on the dense grid). The condensed SQP's optimum of the same problem (the "auto"
+#: default) puts theta on its lower bound, 3e-6 rad past it between collocation points,
+#: and the MPC's soft box then corrects the plan from the start.
+PLAN = MIN_FORCE.replace("degree = 3", 'degree = 3\nsolver = "ipopt"')
+
+
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    return pmplan.load_result(solve_to(tmp_path_factory.mktemp("mpc"), MIN_FORCE))
+    return pmplan.load_result(solve_to(tmp_path_factory.mktemp("mpc"), PLAN))
 
 
 @pytest.fixture(scope="module")

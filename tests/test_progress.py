@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import re
 import warnings
 from pathlib import Path
@@ -99,10 +100,20 @@ def test_cli_solve_prints_progress_lines_then_the_summary(tmp_path, capfd):
 
 def test_cli_solve_verbose_and_quiet(tmp_path, capfd):
     prob = _small_problem_file(tmp_path)
-    assert main(["solve", str(prob), "--out", str(tmp_path / "v"), "--verbose"]) == 0
-    out = capfd.readouterr().out
-    assert "inf_pr" in out, "--verbose: no IPOPT log"
-    assert not any(LINE.match(s) for s in out.splitlines()), "--verbose: progress lines too"
+    # the default ("auto") runs the condensed SQP on this fixed-duration force problem,
+    # IPOPT when asked: --verbose shows the log of the one that ran
+    by_ipopt = tmp_path / "small_ipopt.toml"
+    by_ipopt.write_text(
+        prob.read_text().replace("[transcription]", '[transcription]\nsolver = "ipopt"')
+    )
+    for file, log, name in ((prob, "condensed   0 f=", "condensed"), (by_ipopt, "inf_pr", "ipopt")):
+        out_dir = tmp_path / f"v_{name}"
+        assert main(["solve", str(file), "--out", str(out_dir), "--verbose"]) == 0
+        out = capfd.readouterr().out
+        ran = json.loads((out_dir / "summary.json").read_text())["provenance"]["solver"]
+        assert ran.get("ran", ran["name"]) == name, f"{file.name}: ran {ran}, expected {name}"
+        assert log in out, f"--verbose: no {name} log"
+        assert not any(LINE.match(s) for s in out.splitlines()), "--verbose: progress lines too"
     assert main(["solve", str(prob), "--out", str(tmp_path / "q"), "--quiet"]) == 0
     cap = capfd.readouterr()
     assert cap.out == "" and cap.err == "", f"--quiet printed {cap.out!r} {cap.err!r}"

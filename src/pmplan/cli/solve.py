@@ -27,7 +27,9 @@ def register(sub: SubParsers) -> None:
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     talk = p.add_mutually_exclusive_group()
     talk.add_argument(
-        "--verbose", action="store_true", help="show IPOPT's own log instead of the progress lines"
+        "--verbose",
+        action="store_true",
+        help="show the solver's own log instead of the progress lines",
     )
     talk.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument(

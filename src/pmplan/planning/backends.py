@@ -8,6 +8,9 @@ per-stage copies and the stage order of ``pmplan.planning.stages``;
 hess_lag, or CasADi's AD throughout), the problems it refuses, the run itself and its
 provenance record (summary.json's "solver": its name and effective options).
 Adding a backend: subclass ``SolverBackend`` and ``register_backend`` it.
+
+The default, "auto" (``AutoBackend``), picks the fastest backend that takes the problem
+and falls back to IPOPT where that one does not converge.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BACKENDS",
+    "AutoBackend",
     "CondensedSqpBackend",
     "FatropBackend",
     "IpoptBackend",
@@ -79,9 +83,16 @@ class SolverBackend:
         multipliers lam_x0 (n_variables,), lam_g0 (n_constraints,) when both are given."""
         raise NotImplementedError
 
-    def record(self, user: dict[str, Any], verbose: bool = False) -> dict[str, Any]:
-        """summary.json's solver: the name and the effective options of a cold solve."""
+    def record(
+        self, user: dict[str, Any], verbose: bool = False, ran: str | None = None
+    ) -> dict[str, Any]:
+        """summary.json's solver: the name and the effective options of a cold solve
+        (ran: the backend that ran it, when this one delegates: ``AutoBackend``)."""
         return {"name": self.name, "options": self.effective_options(user, verbose)}
+
+    def chosen(self, problem: Problem) -> SolverBackend:
+        """The backend that runs ``problem`` (itself; ``AutoBackend``: the one it picks)."""
+        return self
 
 
 class IpoptBackend(SolverBackend):
@@ -261,12 +272,97 @@ class CondensedSqpBackend(SolverBackend):
     ) -> SolverOutput:
         from pmplan.planning.condensed import run_condensed
 
-        return run_condensed(nlp, nlp.ipopt_options, verbose, x0, lam_x0, lam_g0)
+        return run_condensed(nlp, nlp.ipopt_options, verbose, x0, lam_x0, lam_g0, progress)
+
+
+class AutoBackend(SolverBackend):
+    """The default: the fastest backend that takes the problem, IPOPT where it does not
+    converge. That is the condensed SQP (``CondensedSqpBackend``) for the problems it
+    takes (fixed duration, force_l2 / jerk_l2 objectives, no [path] or [design]) when the
+    options table holds nothing but the options both solvers share (AUTO_SHARED), and
+    IPOPT for everything else; a condensed run that does not converge is run again by
+    IPOPT from the same start (its time added, the condensed status kept as
+    ``stats["fallback"]``). ``stats["backend"]`` names the backend whose run is the
+    result. The options table is IPOPT's (checked as such).
+
+    Why (benchmarks/bench_planner.py --sections solve,warm --backends ipopt,condensed;
+    docs/performance.md): on the four fixed-duration force problems at 50 x 3 the
+    condensed SQP is 1-2.5x faster cold and 2-8x faster warm than IPOPT at the same
+    verified optimum (tests/test_condensed.py); IPOPT is the fastest that converges on
+    the others (sqpmethod is 6-58x slower, fatrop's AD Hessian 50 ms an iteration)."""
+
+    name = "auto"
+    title = "auto (condensed SQP, else IPOPT)"
+    #: Options the condensed SQP takes with IPOPT's meaning (tolerance, iterations).
+    AUTO_SHARED: ClassVar[tuple[str, ...]] = ("tol", "max_iter")
+
+    def chosen(self, problem: Problem) -> SolverBackend:
+        cond = BACKENDS["condensed"]
+        user = getattr(problem.transcription, "ipopt", {})
+        if not isinstance(user, dict) or any(k not in self.AUTO_SHARED for k in user):
+            return BACKENDS["ipopt"]
+        return cond if _takes(cond, problem) else BACKENDS["ipopt"]
+
+    def effective_options(self, user: dict[str, Any], verbose: bool = False) -> dict[str, Any]:
+        return effective_ipopt_options(user, verbose)
+
+    def check_options(self, options: dict[str, Any]) -> None:
+        check_solver_options("ipopt", options)
+
+    def after_build(self, nlp: CollocationNLP) -> None:
+        self.chosen(nlp.problem).after_build(nlp)
+
+    def record(
+        self, user: dict[str, Any], verbose: bool = False, ran: str | None = None
+    ) -> dict[str, Any]:
+        runner = BACKENDS.get(ran or "ipopt", BACKENDS["ipopt"])
+        return {"name": self.name, "ran": runner.name,
+                "options": runner.effective_options(user, verbose)}  # fmt: skip
+
+    def solve(
+        self,
+        nlp: CollocationNLP,
+        verbose: bool,
+        x0: np.ndarray,
+        lam_x0: np.ndarray | None,
+        lam_g0: np.ndarray | None,
+        progress: ProgressCallback | None,
+    ) -> SolverOutput:
+        import dataclasses
+
+        first = self.chosen(nlp.problem)
+        out = first.solve(nlp, verbose, x0, lam_x0, lam_g0, progress)
+        stats = {**out.stats, "backend": first.name}
+        if first.name != "ipopt" and not out.stats.get("success", False):
+            ipopt = BACKENDS["ipopt"]
+            again = ipopt.solve(nlp, verbose, x0, lam_x0, lam_g0, progress)
+            why = f"{first.name}: {out.stats.get('return_status', 'failed')}"
+            stats = {**again.stats, "backend": ipopt.name, "fallback": why}
+            return dataclasses.replace(again, stats=stats, elapsed=out.elapsed + again.elapsed)
+        return dataclasses.replace(out, stats=stats)
+
+
+def _takes(backend: SolverBackend, problem: Problem) -> bool:
+    """Whether ``backend.check_problem`` accepts ``problem`` (its refusal: False)."""
+
+    class _Refused(Exception):
+        pass
+
+    class _Probe:
+        def fail(self, *args: Any) -> None:
+            raise _Refused
+
+    try:
+        backend.check_problem(_Probe(), problem)
+    except _Refused:
+        return False
+    return True
 
 
 #: The solvers by their [transcription] solver name.
 BACKENDS: dict[str, SolverBackend] = {
-    b.name: b for b in (IpoptBackend(), FatropBackend(), SqpBackend(), CondensedSqpBackend())
+    b.name: b
+    for b in (AutoBackend(), IpoptBackend(), FatropBackend(), SqpBackend(), CondensedSqpBackend())
 }
 
 

@@ -98,7 +98,8 @@ class TranscriptionOptions:
     speed limits also halfway between collocation points; ipopt: options for IPOPT;
     continuation: coarser interval counts solved first, each level warm-starting the
     next (mesh continuation; empty: solve at ``intervals`` directly); solver: a registered
-    backend's name (``pmplan.planning.backends``): "ipopt", "fatrop" (stage-structured;
+    backend's name (``pmplan.planning.backends``): "auto" (the default: the condensed SQP
+    where it takes the problem, else IPOPT; ``AutoBackend``), "ipopt", "fatrop" (stage-structured;
     fixed-duration problems without peak terms), "sqp" (CasADi's sqpmethod) or
     "condensed" (an SQP in the jerks on dense QPs: fixed-duration force problems); lifted:
     the model's outputs at the points as variables with equalities (a larger NLP, as
@@ -110,7 +111,7 @@ class TranscriptionOptions:
     check_midpoints: bool = False
     ipopt: dict[str, Any] = field(default_factory=dict)
     continuation: tuple[int, ...] = ()
-    solver: str = "ipopt"
+    solver: str = "auto"
     lifted: bool = False
 
 

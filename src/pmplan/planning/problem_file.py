@@ -238,7 +238,7 @@ def _transcription(rd: _Reader, t: dict, ipopt: Any) -> TranscriptionOptions:
     if not isinstance(lifted, bool):
         rd.fail("transcription.lifted", lifted, "expected true or false")
     levels = _intervals(rd, t.get("intervals", 50))
-    solver = t.get("solver", "ipopt")
+    solver = t.get("solver", "auto")
     if not isinstance(solver, str) or solver not in BACKENDS:
         rd.fail("transcription.solver", solver, f"expected {backend_names()}")
     return TranscriptionOptions(

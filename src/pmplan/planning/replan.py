@@ -93,7 +93,7 @@ class Replanner:
         if problem.path is not None:
             raise ConfigError(problem.source, "path", "given",
                               "re-planning moves boundary states; a path has none")  # fmt: skip
-        if problem.transcription.solver != "ipopt":
+        if problem.transcription.solver not in ("ipopt", "auto"):
             raise ConfigError(problem.source, "transcription.solver",
                               problem.transcription.solver, "the Replanner runs IPOPT")  # fmt: skip
         self.problem = problem

@@ -360,6 +360,7 @@ def write_result_files(
     solution = {**result.polynomial.arrays(), "name": problem.name,
                 "compatibility": problem.compatibility}  # fmt: skip
     backend = get_backend(problem.transcription.solver)
+    ran = result.raw.stats.get("backend") if result.raw is not None else None
     write_files(
         Path(directory),
         result.trajectory.columns(),
@@ -367,7 +368,7 @@ def write_result_files(
         summary,
         None if robot_written else problem.robot.params.source,
         inputs={"problem": problem.source, "robot": problem.robot.params.source},
-        solver=backend.record(problem.transcription.ipopt, verbose),
+        solver=backend.record(problem.transcription.ipopt, verbose, ran),
     )
 
 

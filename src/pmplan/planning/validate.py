@@ -242,7 +242,7 @@ def _check_transcription(c: _Check, p: Problem) -> None:
         c.fail("transcription.check_midpoints", t.check_midpoints, "expected true or false")
     if not isinstance(getattr(t, "lifted", False), bool):
         c.fail("transcription.lifted", t.lifted, "expected true or false")
-    solver = str(getattr(t, "solver", "ipopt"))
+    solver = str(getattr(t, "solver", "auto"))
     if solver not in BACKENDS:
         c.fail("transcription.solver", solver, f"expected {backend_names()}")
     options = getattr(t, "ipopt", {})

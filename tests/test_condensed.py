@@ -1,10 +1,10 @@
 """The condensed SQP backend (``[transcription] solver = "condensed"``,
 ``pmplan.planning.condensed``): its affine map against the closed-form solution of the
 chain (a triple integrator with piecewise-constant jerk) and the NLP's own dynamics
-rows; on the fixed-duration force problems IPOPT's verified optimum (IPOPT at
-REFERENCE_TOL); its multipliers satisfy the NLP's KKT stationarity; the problems it
-cannot take are a ConfigError naming file, key and value (exit status 2 from
-``pmplan solve``); a warm re-solve after a small change converges in a few iterations.
+rows; on the fixed-duration force problems and the minimum deformation IPOPT's verified
+optimum (IPOPT at REFERENCE_TOL); its multipliers satisfy the NLP's KKT stationarity;
+the problems it cannot take are a ConfigError naming file, key and value (exit status 2
+from ``pmplan solve``); a warm re-solve after a small change converges in a few iterations.
 Speed side by side: benchmarks/bench_planner.py --backends ipopt,condensed."""
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import pmplan
 from pmplan.errors import ConfigError, SolveError
 from pmplan.mechanisms.pur_psr.params import PhysicalConsistencyWarning
 from pmplan.planning.condensed import CONDENSED_DEFAULTS, condensed_map, hessian_chunks
+from pmplan.planning.planner import _default_extra
 from pmplan.planning.problem import BoundaryState
 from pmplan.planning.transcription import build
 
@@ -34,6 +35,9 @@ FORCE_PROBLEMS = [
     "prs_min_force",
     "paper_min_force_jerk_limited",
 ]
+#: the problems whose optimum it must give: the force problems and the minimum deformation
+#: (a sum of squares of the deformation model's outputs)
+OPTIMUM_PROBLEMS = [*FORCE_PROBLEMS, "paper_min_deformation"]
 #: intervals of the fast tests, and of the slow ones (the benchmark's size)
 FAST_INTERVALS = 20
 SLOW_INTERVALS = 50
@@ -141,22 +145,24 @@ def _same_verified_optimum(name: str, intervals: int) -> pmplan.Result:
     return by_cond
 
 
-@pytest.mark.parametrize("name", FORCE_PROBLEMS)
+@pytest.mark.parametrize("name", OPTIMUM_PROBLEMS)
 def test_condensed_gives_ipopts_verified_optimum(name):
     _same_verified_optimum(name, FAST_INTERVALS)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", FORCE_PROBLEMS)
+@pytest.mark.parametrize("name", OPTIMUM_PROBLEMS)
 def test_condensed_gives_ipopts_verified_optimum_at_50_intervals(name):
     _same_verified_optimum(name, SLOW_INTERVALS)
 
 
-def test_mapped_multipliers_satisfy_the_nlps_stationarity():
+@pytest.mark.parametrize("name", ["paper_min_force_jerk_limited", "paper_min_deformation"])
+def test_mapped_multipliers_satisfy_the_nlps_stationarity(name):
     """At the returned w, grad_f + J_g' lam_g + lam_x of the full NLP (dynamics rows
     and their multipliers from the adjoint solve included) vanishes to KKT_TOL, and the
     multipliers of the active jerk limits are not all zero."""
-    nlp = build(_with("paper_min_force_jerk_limited", "condensed", FAST_INTERVALS))
+    problem = _with(name, "condensed", FAST_INTERVALS)
+    nlp = build(problem, extra=_default_extra(problem))
     raw = nlp.solve()
     assert raw.success, raw.status
     p = np.zeros(0)

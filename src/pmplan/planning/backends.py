@@ -225,8 +225,9 @@ class CondensedSqpBackend(SolverBackend):
 
     name = "condensed"
     title = "condensed SQP (daqp)"
-    #: The objective terms it takes (smooth sums of squares in the jerks' map).
-    CONDENSED_TERMS: ClassVar[tuple[str, ...]] = ("force_l2", "jerk_l2")
+    #: The objective terms it takes (smooth sums of squares in the jerks' map; with
+    #: deformation_l2 it gives IPOPT's optimum of paper_min_deformation, tests/test_condensed.py).
+    CONDENSED_TERMS: ClassVar[tuple[str, ...]] = ("force_l2", "jerk_l2", "deformation_l2")
 
     def check_problem(self, c: Any, problem: Problem) -> None:
         why = None
@@ -278,9 +279,9 @@ class CondensedSqpBackend(SolverBackend):
 class AutoBackend(SolverBackend):
     """The default: the fastest backend that takes the problem, IPOPT where it does not
     converge. That is the condensed SQP (``CondensedSqpBackend``) for the problems it
-    takes (fixed duration, force_l2 / jerk_l2 objectives, no [path] or [design]) when the
-    options table holds nothing but the options both solvers share (AUTO_SHARED), and
-    IPOPT for everything else; a condensed run that does not converge is run again by
+    takes (fixed duration, force_l2 / jerk_l2 / deformation_l2 objectives, no [path] or
+    [design]) when the options table holds nothing but the options both solvers share
+    (AUTO_SHARED), and IPOPT for everything else; a condensed run that does not converge is run again by
     IPOPT from the same start (its time added, the condensed status kept as
     ``stats["fallback"]``). ``stats["backend"]`` names the backend whose run is the
     result. The options table is IPOPT's (checked as such).

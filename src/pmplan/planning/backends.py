@@ -281,9 +281,9 @@ class AutoBackend(SolverBackend):
     converge. That is the condensed SQP (``CondensedSqpBackend``) for the problems it
     takes (fixed duration, force_l2 / jerk_l2 / deformation_l2 objectives, no [path] or
     [design]) when the options table holds nothing but the options both solvers share
-    (AUTO_SHARED), and IPOPT for everything else; a condensed run that does not converge is run again by
-    IPOPT from the same start (its time added, the condensed status kept as
-    ``stats["fallback"]``). ``stats["backend"]`` names the backend whose run is the
+    (AUTO_SHARED), and IPOPT for everything else; a condensed run that does not converge
+    is run again by IPOPT from the same start (its time added, the condensed status kept
+    as ``stats["fallback"]``). ``stats["backend"]`` names the backend whose run is the
     result. The options table is IPOPT's (checked as such).
 
     Why (benchmarks/bench_planner.py --sections solve,warm --backends ipopt,condensed;

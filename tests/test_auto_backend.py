@@ -21,9 +21,10 @@ from pmplan.planning.problem_file import load_problem
 from pmplan.planning.transcription import build
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-#: the shipped problems the condensed SQP takes (fixed duration, force_l2 / jerk_l2)
+#: the shipped problems the condensed SQP takes (fixed duration, force_l2 / jerk_l2 /
+#: deformation_l2, no IPOPT option)
 CONDENSED = {"paper_min_force", "paper_min_force_jerk_limited", "physical_min_force",
-             "prs_min_force"}  # fmt: skip
+             "prs_min_force", "paper_min_deformation"}  # fmt: skip
 #: intervals of these tests
 INTERVALS = 10
 #: the auto result against IPOPT's at a tight tolerance (relative objective)
@@ -40,8 +41,8 @@ def _shipped() -> list[str]:
 @pytest.mark.parametrize("name", _shipped())
 def test_auto_picks_condensed_exactly_for_the_problems_it_takes(name):
     """The shipped files name no solver: auto runs the condensed SQP on the fixed-duration
-    force problems and IPOPT on the others (free durations, paths, peaks, deformation,
-    [design], an IPOPT option table)."""
+    force problems and the minimum deformation, IPOPT on the others (free durations,
+    paths, peaks, [design], an IPOPT option table)."""
     problem = load_problem(PROBLEMS / f"{name}.toml")
     assert problem.transcription.solver == "auto", f"{name}: the default is not auto"
     want = "condensed" if name in CONDENSED else "ipopt"

@@ -34,7 +34,7 @@ warnings.filterwarnings("ignore", category=PhysicalConsistencyWarning)
 #: paper_min_time is not here (another local optimum, below); paper_min_deformation
 #: neither: its model compiled with second derivatives takes about 2 min to compile (once,
 #: cached); then fatrop reaches IPOPT's optimum at 20 and 50 intervals (within 0.003 %,
-#: 0.7 / 2.3 s; benchmarks/bench_fatrop.py --only paper_min_deformation).
+#: 0.8 / 2.4 s; benchmarks/bench_fatrop.py --only paper_min_deformation).
 SAME_BY_BOTH = [
     "paper_min_force",
     "paper_min_force_jerk_limited",

@@ -219,39 +219,55 @@ def _tight(problem, intervals: int | None = None, **ipopt):
     return dataclasses.replace(problem, transcription=tr)
 
 
+def _ipopt(problem, **ipopt):
+    """problem solved by IPOPT (not pmplan's default "auto"), with the options ipopt
+    added to the file's."""
+    tr = problem.transcription
+    tr = dataclasses.replace(tr, solver="ipopt", ipopt={**tr.ipopt, **ipopt})
+    return dataclasses.replace(problem, transcription=tr)
+
+
 def _moved(a, b) -> float:
     return abs(a.objective - b.objective) / abs(b.objective)
 
 
 def test_min_deformation_is_converged_at_the_default_tolerance():
-    # the shipped problem solved as shipped against the same at a 100x tighter tolerance
-    # (without the jerk limit, as before, 0.1593 against 0.1356 at 20 intervals)
+    # the shipped problem solved as shipped (pmplan's default solver, the condensed SQP
+    # here), and by IPOPT at its default tolerance, against IPOPT at a 100x tighter one
+    # (without the jerk limit, as before, IPOPT's 0.1593 against 0.1356 at 20 intervals)
     problem, result = solved("paper_min_deformation")
-    tight = pmplan.solve(_tight(problem))
-    print(f"paper_min_deformation: {result.objective:.6f} at tol 1e-6, {tight.objective:.6f} "
-          f"at {TIGHT_TOL:g} ({result.iterations} / {tight.iterations} iterations)")  # fmt: skip
-    assert _moved(result, tight) < CONVERGED_REL, (
-        f"paper_min_deformation: objective {result.objective:.6f} at pmplan's tolerance, "
-        f"{tight.objective:.6f} at {TIGHT_TOL:g}: stopped before the optimum"
-    )
+    by_ipopt = pmplan.solve(_ipopt(problem))
+    tight = pmplan.solve(_ipopt(_tight(problem)))
+    print(f"paper_min_deformation: {result.objective:.6f} as shipped "
+          f"({result.raw.stats.get('backend')}), IPOPT {by_ipopt.objective:.6f} at tol 1e-6, "
+          f"{tight.objective:.6f} at {TIGHT_TOL:g} ({result.iterations} / "
+          f"{by_ipopt.iterations} / {tight.iterations} iterations)")  # fmt: skip
+    for label, r in (("as shipped", result), ("IPOPT", by_ipopt)):
+        assert _moved(r, tight) < CONVERGED_REL, (
+            f"paper_min_deformation {label}: objective {r.objective:.6f} at pmplan's "
+            f"tolerance, IPOPT's {tight.objective:.6f} at {TIGHT_TOL:g}: stopped before it"
+        )
 
 
 @pytest.mark.slow
 def test_min_deformation_converges_at_50_intervals_and_with_the_mesh():
     problem, coarse = solved("paper_min_deformation")
     fine = pmplan.solve(_at(problem, 50))
-    tight = pmplan.solve(_tight(problem, 50))
-    adaptive = pmplan.solve(_tight(problem, 50, mu_strategy="adaptive"))
-    print(f"paper_min_deformation at 50 intervals: {fine.objective:.6f} ({fine.iterations} "
-          f"iterations), tol {TIGHT_TOL:g}: {tight.objective:.6f} ({tight.iterations}), "
-          f"adaptive barrier: {adaptive.objective:.6f} ({adaptive.iterations}); "
+    runs = {
+        "IPOPT": pmplan.solve(_ipopt(_at(problem, 50))),
+        "IPOPT, monotone barrier": pmplan.solve(_ipopt(_at(problem, 50), mu_strategy="monotone")),
+    }
+    tight = pmplan.solve(_ipopt(_tight(problem, 50)))
+    print(f"paper_min_deformation at 50 intervals: {fine.objective:.6f} as shipped "
+          f"({fine.raw.stats.get('backend')}, {fine.iterations} iterations), "
+          + ", ".join(f"{k} {r.objective:.6f} ({r.iterations})" for k, r in runs.items())
+          + f", IPOPT at {TIGHT_TOL:g}: {tight.objective:.6f} ({tight.iterations}); "
           f"20 intervals: {coarse.objective:.6f}")  # fmt: skip
-    assert _moved(fine, tight) < CONVERGED_REL, (
-        f"50 intervals: {fine.objective:.6f} at tol 1e-6, {tight.objective:.6f} at {TIGHT_TOL:g}"
-    )
-    assert _moved(adaptive, tight) < CONVERGED_REL, (
-        f"the adaptive barrier ends at {adaptive.objective:.6f}, the monotone {tight.objective:.6f}"
-    )
+    for label, r in {"as shipped": fine, **runs}.items():
+        assert _moved(r, tight) < CONVERGED_REL, (
+            f"50 intervals, {label}: {r.objective:.6f}, IPOPT at {TIGHT_TOL:g}: "
+            f"{tight.objective:.6f}"
+        )
     assert _moved(coarse, fine) < MESH_TOL, (
         f"objective {coarse.objective:.6f} / {fine.objective:.6f} at 20 / 50 intervals"
     )
@@ -260,15 +276,17 @@ def test_min_deformation_converges_at_50_intervals_and_with_the_mesh():
 
 @pytest.mark.slow
 def test_min_deformation_without_the_jerk_limit_is_ill_posed():
-    # what problems/README.md ("Why the limits") says of the problem without its limits:
-    # the optimum's jerk grows and its objective falls as the mesh is refined (each
-    # converged, tol 1e-9), far from the guess in the scaled variables, and IPOPT's
-    # tol = 1e-6 stops on the way
-    problem = _unregularized(load_problem(PROBLEMS / "paper_min_deformation.toml"))
+    # what problems/README.md ("Why the limits") says of the problem without its limits,
+    # solved by IPOPT: the optimum's jerk grows and its objective falls as the mesh is
+    # refined (each converged, tol 1e-9), far from the guess in the scaled variables, and
+    # tol = 1e-6 stops on the way (with the monotone barrier the file then had; with the
+    # adaptive one the runs end elsewhere, not converged at 20 intervals)
+    shipped = load_problem(PROBLEMS / "paper_min_deformation.toml")
+    problem = _ipopt(_unregularized(shipped), mu_strategy="monotone")
     runs = {n: pmplan.solve(_tight(problem, n, tol=1e-9, max_iter=3000), raise_on_failure=False)
             for n in (10, 20)}  # fmt: skip
     early = pmplan.solve(_at(problem, 20), raise_on_failure=False)
-    limit = load_problem(PROBLEMS / "paper_min_deformation.toml").limits.eta_ddd_max
+    limit = shipped.limits.eta_ddd_max
     # the peak jerk in multiples of the shipped limit (the quintic's peak jerk)
     jerk = {n: float(np.max(np.abs(r.raw.U).max(axis=1) / limit)) for n, r in runs.items()}
     obj = {n: r.objective for n, r in runs.items()}

@@ -119,8 +119,9 @@ def test_summary_names_the_solver_that_ran(tmp_path, capsys):
     assert f"intervals = {INTERVALS}" in text, "the shipped problem changed: adapt the test"
     prob = tmp_path / "p.toml"
     prob.write_text(text)
-    r = run(["solve", prob, "--out", tmp_path / "out", "--quiet"], capsys)
+    r = run(["solve", prob, "--out", tmp_path / "out"], capsys)
     assert r.status == 0, r.err
+    assert "iterations by condensed SQP" in r.out, f"the solver is not named: {r.out}"
     solver = json.loads((tmp_path / "out" / "summary.json").read_text())["provenance"]["solver"]
     assert solver["name"] == "auto" and solver["ran"] == "condensed", solver
     assert set(solver["options"]) >= {"tol", "max_iter", "screen"}, solver["options"]

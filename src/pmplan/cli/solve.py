@@ -100,8 +100,9 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     v = result.verification
     pk = result.peak_forces
+    by = _solver_text(result, problem)
     print(
-        f"{problem.name}: {result.status} in {result.iterations} iterations "
+        f"{problem.name}: {result.status} in {result.iterations} iterations{by} "
         f"(build {result.build_time:.2f} s, solve {result.solve_time:.2f} s)\n"
         f"  duration {result.duration:.4f} s, "
         f"peak |f| = {' / '.join(f'{v:.2f}' for v in pk)} N, "
@@ -115,3 +116,16 @@ def _run(args: argparse.Namespace) -> int:
         print(f"  optimal design (SI): {values}; robot.toml is that robot")
     print(f"wrote {out}/trajectory.csv, summary.json, solution.png, solution.npz")
     return 0
+
+
+def _solver_text(result: Result, problem: Problem) -> str:
+    """' by condensed SQP (daqp)': the backend that ran (auto's choice, with its
+    fallback; else the problem's solver), or ''."""
+    from pmplan.planning.backends import BACKENDS
+
+    stats = result.raw.stats if result.raw is not None else {}
+    ran = BACKENDS.get(str(stats.get("backend", problem.transcription.solver)))
+    if ran is None:
+        return ""
+    after = f", after {stats['fallback']}" if "fallback" in stats else ""
+    return f" by {ran.title}{after}"

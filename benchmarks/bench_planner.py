@@ -12,7 +12,7 @@ back-solves); "eval ms/it" the evaluations.
 
     .venv/bin/python benchmarks/bench_planner.py [--repeat 3] [--intervals 50]
         [--before /path/to/old/src] [--only NAME ...]
-        [--sections solve,options,warm,rh,mumps,cflags] [--backends ipopt,sqp,condensed]
+        [--sections solve,options,warm,rh,mumps,cflags,mintime] [--backends ipopt,auto,...]
         [--timeout 300]
 (degree 3, as shipped). The first rows are IPOPT's (``solver = "ipopt"``, whatever the
 default); --backends: other solvers beside IPOPT in the solve and warm sections ("auto":
@@ -30,8 +30,9 @@ pmplan.solve and with a Replanner in each relax mode: re-plan every 10 ms
 along a solved paper_min_force_jerk_limited trajectory, 20 intervals over the remaining
 motion, start state disturbed, each warm-started from the last; failures and relaxed
 re-plans counted, each relaxation's moved start components printed), mumps (IPOPT's MUMPS
-options on paper_min_peak_force), cflags (the compiled derivatives at -O0/-O1/-O2:
-compile time with an empty cache, solve time).
+options on paper_min_peak_force), mintime (paper_min_time with IPOPT's other barrier
+strategies and Hessian options: iterations, T, solve), cflags (the compiled derivatives
+at -O0/-O1/-O2: compile time with an empty cache, solve time).
 """
 
 from __future__ import annotations
@@ -368,6 +369,24 @@ MUMPS = [
 ]
 
 
+#: IPOPT's barrier and Hessian options tried on the minimum time (issue 20's target, 1 s;
+#: "qf": the adaptive barrier's quality function)
+MINTIME = [
+    ("defaults (adaptive, quality fn)", {}),
+    ("mu_oracle probing", {"mu_oracle": "probing"}),
+    ("mu_oracle loqo", {"mu_oracle": "loqo"}),
+    ("qf max_section_steps 1", {"quality_function_max_section_steps": 1}),
+    ("qf max_section_steps 3", {"quality_function_max_section_steps": 3}),
+    ("never-monotone-mode", {"adaptive_mu_globalization": "never-monotone-mode"}),
+    ("kkt-error globalization", {"adaptive_mu_globalization": "kkt-error"}),
+    ("qf norm_type 2-norm", {"quality_function_norm_type": "2-norm"}),
+    ("qf centrality log", {"quality_function_centrality": "log"}),
+    ("qf balancing_term cubic", {"quality_function_balancing_term": "cubic"}),
+    ("mu_strategy monotone", {"mu_strategy": "monotone"}),
+    ("neg_curv_test_tol 1e-12", {"neg_curv_test_tol": 1e-12}),
+    ("limited-memory Hessian", {"hessian_approximation": "limited-memory"}),
+]
+
 #: IPOPT's options before pmplan 0.2 (the monotone barrier, MUMPS's automatic ordering)
 OLD_OPTIONS = {"mu_strategy": "monotone", "mumps_pivot_order": 7}
 VARIANTS = [
@@ -402,6 +421,18 @@ def section_mumps(args) -> None:
         print(_row(label, runs))
 
 
+def section_mintime(args) -> None:
+    """paper_min_time with each of MINTIME's IPOPT options: iterations, T [s], solve."""
+    name = "paper_min_time"
+    print(f"\n== IPOPT's barrier and Hessian options ({name}, {args.intervals} intervals)")
+    print(f"{HEADER} {'T s':>9s}")
+    for label, opts in MINTIME:
+        runs = [_child(SOLVE, [name, str(args.intervals), json.dumps(opts)])
+                for _ in range(args.repeat)]  # fmt: skip
+        T = _med([r["terms"] for r in runs], "time")
+        print(f"{_row(label, runs)} {T:9.6f}")
+
+
 def section_cflags(args) -> None:
     name = "paper_min_peak_force"
     print(f"\n== compiled derivatives ({name}, {args.intervals} intervals): empty cache, then warm")
@@ -422,7 +453,7 @@ def main() -> None:
     ap.add_argument("--intervals", type=int, default=50)
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--before", default=None, help="another source tree (its src/) to compare")
-    ap.add_argument("--sections", default="solve,options,warm,rh,mumps,cflags")
+    ap.add_argument("--sections", default="solve,options,warm,rh,mumps,mintime,cflags")
     ap.add_argument("--backends", default="ipopt",
                     help="solvers side by side in solve and warm: e.g. ipopt,sqp")  # fmt: skip
     ap.add_argument("--timeout", type=float, default=300.0,
@@ -430,7 +461,7 @@ def main() -> None:
     args = ap.parse_args()
     for sec in args.sections.split(","):
         {"solve": section_solve, "options": section_options, "warm": section_warm,
-         "rh": section_rh, "mumps": section_mumps,
+         "rh": section_rh, "mumps": section_mumps, "mintime": section_mintime,
          "cflags": section_cflags}[sec](args)  # fmt: skip
 
 

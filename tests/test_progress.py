@@ -50,7 +50,22 @@ def _small_problem_file(tmp_path: Path) -> Path:
     return path
 
 
-def test_callback_sees_every_iteration(problem):
+#: sqpmethod's problem: paper_min_force at 5 intervals (it converges there, tests/test_sqp.py)
+SQP_NAME, SQP_INTERVALS = "paper_min_force", 5
+
+
+@pytest.mark.parametrize("solver", ["auto", "ipopt", "sqp"])
+def test_callback_sees_every_iteration(problem, solver):
+    """Every iterate of each solver that drives the callback (auto: the condensed SQP on
+    this problem), from the initial guess to the solution."""
+    if solver == "sqp":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", pmplan.mechanisms.PhysicalConsistencyWarning)
+            problem = load_problem(PROBLEMS / f"{SQP_NAME}.toml")
+        tr = dataclasses.replace(problem.transcription, intervals=SQP_INTERVALS, ipopt={})
+    else:
+        tr = problem.transcription
+    problem = dataclasses.replace(problem, transcription=dataclasses.replace(tr, solver=solver))
     history: list[IterationInfo] = []
     result = pmplan.solve(problem, progress=history.append)
     its = [h.iteration for h in history]
@@ -60,7 +75,7 @@ def test_callback_sees_every_iteration(problem):
     assert abs(last.objective - result.objective) <= OBJ_RTOL * abs(result.objective), (
         f"last iterate's objective {last.objective} != the solution's {result.objective}"
     )
-    # the converged iterate is feasible to IPOPT's tolerance (tol 1e-6 on the scaled NLP)
+    # the converged iterate is feasible to the solvers' tolerance (1e-6 on the scaled NLP)
     assert last.violation < 1e-6, f"violation at the solution {last.violation:.3g}"
     # iteration 0 is the initial guess: its objective and violation, evaluated independently
     nlp = build(problem)

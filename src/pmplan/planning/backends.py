@@ -210,7 +210,7 @@ class SqpBackend(SolverBackend):
         from pmplan.planning.sqp import run_sqp
 
         return run_sqp(nlp.nlp, nlp.derivatives, nlp.ipopt_options, verbose, nlp.bounds, x0,
-                       lam_x0, lam_g0)  # fmt: skip
+                       lam_x0, lam_g0, progress)  # fmt: skip
 
 
 class CondensedSqpBackend(SolverBackend):

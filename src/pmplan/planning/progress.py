@@ -1,14 +1,15 @@
-"""Progress of a solve: a callback after every IPOPT iteration, and a concise printer.
+"""Progress of a solve: a callback after every solver iteration, and a concise printer.
 
     from pmplan.planning.progress import ProgressPrinter
     result = pmplan.solve(problem, progress=ProgressPrinter(every=10))
     result = pmplan.solve(problem, progress=lambda info: history.append(info))
 
-``pmplan.solve(problem, progress=fn)`` calls ``fn(IterationInfo)`` after each IPOPT
-iteration (iteration 0 is the initial point), through CasADi's nlpsol
-``iteration_callback`` (a ``casadi.Callback`` that IPOPT's intermediate callback
-drives). The objective and the violation are those of the NLP as IPOPT sees it
-(variables, constraints and objective scaled by the transcription).
+``pmplan.solve(problem, progress=fn)`` calls ``fn(IterationInfo)`` after each
+iteration (iteration 0 is the initial point): IPOPT's and sqpmethod's through CasADi's
+nlpsol ``iteration_callback`` (a ``casadi.Callback`` their iterations drive), the
+condensed SQP's from its own loop; fatrop does not call it. The objective and the
+violation are those of the NLP as the solver sees it (variables, constraints and
+objective scaled by the transcription).
 """
 
 from __future__ import annotations

@@ -28,6 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from pmplan.planning.progress import ProgressCallback, iteration_callback_options
 from pmplan.planning.solver import SolverOutput
 
 __all__ = ["SQP_DEFAULTS", "SQP_QP_SOLVERS", "effective_sqp_options", "run_sqp", "sqp_derivatives"]
@@ -191,9 +192,11 @@ def run_sqp(
     x0: np.ndarray,
     lam_x0: np.ndarray | None = None,
     lam_g0: np.ndarray | None = None,
+    progress: ProgressCallback | None = None,
 ) -> SolverOutput:
     """Solve ``nlp`` with sqpmethod from x0 (warm with the multipliers, if both given,
-    those below WARM_MULTIPLIER_FLOOR as zero):
+    those below WARM_MULTIPLIER_FLOOR as zero; progress: called with an IterationInfo at
+    every iterate, through nlpsol's iteration_callback as for IPOPT):
     pmplan's options, then the user's (checked at load); bounds: lbx, ubx, lbg, ubg.
     stats: CasADi's (return_status, iter_count, t_wall_QP, t_wall_nlp_*...), success
     only when sqpmethod converged."""
@@ -204,6 +207,8 @@ def run_sqp(
     derivs = sqp_derivatives(derivatives, n_w, n_g, margin)
     keep = derivs.pop("callback", None)  # noqa: F841  (alive while the solver runs)
     opts.update(derivs)
+    if progress is not None:
+        opts.update(iteration_callback_options(progress, nlp, **bounds))
     solver = ca.nlpsol("pmplan_ocp_sqp", "sqpmethod", nlp, opts)
     args: dict[str, Any] = dict(x0=x0, **bounds)
     if lam_x0 is not None and lam_g0 is not None:

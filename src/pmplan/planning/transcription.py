@@ -136,8 +136,8 @@ class CollocationNLP:
         """Run the solver from x0 (default: the built guess), with the multipliers
         lam_x0, lam_g0 when both are given (a warm start). verbose: print the solver's
         log; progress: called with an IterationInfo after every iteration
-        (pmplan.planning.progress; IPOPT only). The run is the backend's
-        (``pmplan.planning.backends``)."""
+        (pmplan.planning.progress; by IPOPT, the condensed SQP and sqpmethod, not fatrop).
+        The run is the backend's (``pmplan.planning.backends``)."""
         start = self.x0 if x0 is None else np.clip(x0, self.lbx, self.ubx)
         out = self.backend.solve(self, verbose, start, lam_x0, lam_g0, progress)
         return self.raw_solution(out.x, out.stats, out.f, out.elapsed, out.lam_x, out.lam_g)

@@ -156,7 +156,7 @@ class FatropBackend(SolverBackend):
         lam_g0: np.ndarray | None,
         progress: ProgressCallback | None,
     ) -> SolverOutput:
-        from pmplan.planning.solver import run_fatrop
+        from pmplan.planning.fatrop import run_fatrop
         from pmplan.planning.stages import stage_order
 
         return run_fatrop(nlp.nlp, stage_order(nlp), nlp.ipopt_options, verbose, nlp.bounds, x0,

@@ -22,7 +22,12 @@ from solved import shipped_with_solver
 import pmplan
 from pmplan.errors import ConfigError, SolveError
 from pmplan.mechanisms.pur_psr.params import PhysicalConsistencyWarning
-from pmplan.planning.condensed import CONDENSED_DEFAULTS, condensed_map, hessian_chunks
+from pmplan.planning.condensed import (
+    CONDENSED_DEFAULTS,
+    _Pattern,
+    condensed_map,
+    hessian_chunks,
+)
 from pmplan.planning.planner import _default_extra
 from pmplan.planning.problem import BoundaryState
 from pmplan.planning.transcription import build
@@ -104,6 +109,22 @@ def test_chunked_hessian_product_is_the_dense_product():
     err = np.abs(got - want).max() / np.abs(want).max()
     assert err < CHUNK_TOL, f"chunked M' H M differs from the dense product by {err:.2e}"
     assert max(c for _, c in chunks) == cm.M.shape[1] and len(chunks) > 1, "no chunking"
+
+
+def test_pattern_matrices_are_casadis():
+    """The CSC matrices built from the derivatives' nonzeros (condensed._Pattern) equal
+    CasADi's own conversion, for the constraint Jacobian and the Lagrangian's Hessian at a
+    seeded random point."""
+    nlp = build(_with("paper_min_force_jerk_limited", "condensed", FAST_INTERVALS))
+    rng = np.random.default_rng(2)
+    w = nlp.x0 + 0.01 * rng.normal(size=nlp.n_variables)
+    lam = rng.normal(size=nlp.n_constraints)
+    J = nlp.derivatives["jac_g"](w, np.zeros(0))[1]
+    H = nlp.derivatives["hess_lag"](w, np.zeros(0), 1.0, lam)
+    for name, value, out in (("jac_g", J, 1), ("hess_lag", H, 0)):
+        got = _Pattern.of(nlp.derivatives[name].sparsity_out(out)).matrix(value)
+        want = sp.csc_matrix(value.sparse())
+        assert got.shape == want.shape and abs(got - want).max() == 0.0, f"{name} differs"
 
 
 def test_affine_map_is_the_exact_chain():

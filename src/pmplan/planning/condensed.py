@@ -183,6 +183,26 @@ def hessian_chunks(H: sp.spmatrix, M: np.ndarray) -> list[tuple[np.ndarray, int]
     return [(rows[c == k], int(k)) for k in np.unique(c) if k > 0]
 
 
+@dataclass(frozen=True)
+class _Pattern:
+    """A CasADi sparsity as scipy's CSC arrays: a DM of it to a scipy matrix from its
+    nonzeros (column-major, as CasADi stores them) without DM.sparse()'s conversion."""
+
+    row: np.ndarray
+    colind: np.ndarray
+    shape: tuple[int, int]
+
+    @classmethod
+    def of(cls, sparsity: ca.Sparsity) -> _Pattern:
+        shape = (int(sparsity.size1()), int(sparsity.size2()))
+        return cls(np.array(sparsity.row()), np.array(sparsity.colind()), shape)
+
+    def matrix(self, value: ca.DM) -> sp.csc_matrix:
+        """``value`` (of this sparsity) as a scipy CSC matrix."""
+        data = np.asarray(value.nonzeros())
+        return sp.csc_matrix((data, self.row, self.colind), shape=self.shape)
+
+
 @dataclass
 class _Rows:
     """The condensed constraints at v: values c (k,), bounds lo, hi (k,), Jacobian A (k, n_u)."""
@@ -223,6 +243,8 @@ class _Condensed:
         self.lbg, self.ubg = nlp.lbg[cm.other_rows], nlp.ubg[cm.other_rows]
         self.n_u = cm.u_index.size
         self.n_rows = cm.other_rows.size + self.bound_index.size
+        self.jac_pattern = _Pattern.of(nlp.derivatives["jac_g"].sparsity_out(1))
+        self.hess_pattern = _Pattern.of(nlp.derivatives["hess_lag"].sparsity_out(0))
         self.qps: dict[int, ca.Function] = {}
         self.slots = np.zeros(0, dtype=int)
         self.in_slot = np.zeros(self.n_rows, dtype=bool)
@@ -246,7 +268,7 @@ class _Condensed:
         """(f, M' grad_f, the rows, the full Jacobian of g (sparse)) at w."""
         f, grad = self.nlp.derivatives["grad_f"](w, self.p)
         g, J = self.nlp.derivatives["jac_g"](w, self.p)
-        Jg = sp.csr_matrix(J.sparse())
+        Jg = self.jac_pattern.matrix(J).tocsr()
         g_o = np.asarray(g).ravel()[self.cm.other_rows]
         A_o = Jg[self.cm.other_rows] @ self.cm.M
         rows = _Rows(
@@ -263,7 +285,7 @@ class _Condensed:
         (``hessian_chunks``): a state depends on the jerks up to its interval only."""
         lam_g = np.zeros(self.nlp.n_constraints)
         lam_g[self.cm.other_rows] = lam_o
-        Hu = sp.csr_matrix(self.nlp.derivatives["hess_lag"](w, self.p, 1.0, lam_g).sparse())
+        Hu = self.hess_pattern.matrix(self.nlp.derivatives["hess_lag"](w, self.p, 1.0, lam_g))
         H = Hu + Hu.T - sp.diags(Hu.diagonal())  # hess_lag gives the upper triangle U
         M = self.cm.M
         if self.cm.chunks is None:

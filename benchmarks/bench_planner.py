@@ -297,7 +297,7 @@ def section_warm(args) -> None:
     )
     print(f"{'':30s} {'cold s':>7s} {'iter':>5s} {'warm s':>7s} {'iter':>5s} {'ratio':>6s} "
           f"{'replan s':>8s} {'iter':>5s} {'total s':>7s}")  # fmt: skip
-    for name in args.only or [p for p in PROBLEMS if p != "paper_min_deformation"]:
+    for name in args.only or PROBLEMS:
         for backend in args.backends.split(","):
             limit = None if backend == "ipopt" else args.timeout
             label = name if backend == "ipopt" else f"  {backend} (from IPOPT's solution)"

@@ -120,12 +120,9 @@ def _run(args: argparse.Namespace) -> int:
 
 def _solver_text(result: Result, problem: Problem) -> str:
     """' by condensed SQP (daqp)': the backend that ran (auto's choice, with its
-    fallback; else the problem's solver), or ''."""
-    from pmplan.planning.backends import BACKENDS
+    fallback; else the problem's solver)."""
+    from pmplan.planning.backends import ran_by
 
     stats = result.raw.stats if result.raw is not None else {}
-    ran = BACKENDS.get(str(stats.get("backend", problem.transcription.solver)))
-    if ran is None:
-        return ""
-    after = f", after {stats['fallback']}" if "fallback" in stats else ""
-    return f" by {ran.title}{after}"
+    title, after = ran_by(stats, problem.transcription.solver)
+    return f" by {title}{after}"

@@ -15,6 +15,7 @@ and falls back to IPOPT where that one does not converge.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -41,6 +42,7 @@ __all__ = [
     "SqpBackend",
     "backend_names",
     "get_backend",
+    "ran_by",
     "register_backend",
 ]
 
@@ -64,8 +66,17 @@ class SolverBackend:
         """SolverOptionError for the first option the solver refuses (asking the solver)."""
         check_solver_options(self.name, options)
 
+    def refusal(self, problem: Problem) -> str | None:
+        """Why this solver cannot take ``problem`` (a message ending in what to use
+        instead), or None: it takes it."""
+        return None
+
     def check_problem(self, c: Any, problem: Problem) -> None:
-        """ConfigError (through c.fail) for a problem this solver cannot take."""
+        """ConfigError (through c.fail) naming transcription.solver for a problem this
+        solver cannot take (``refusal``)."""
+        why = self.refusal(problem)
+        if why is not None:
+            c.fail("transcription.solver", self.name, why)
 
     def after_build(self, nlp: CollocationNLP) -> None:
         """ConfigError if the built NLP does not have the form the solver needs."""
@@ -138,9 +149,8 @@ class FatropBackend(SolverBackend):
     def effective_options(self, user: dict[str, Any], verbose: bool = False) -> dict[str, Any]:
         return {**FATROP_DEFAULTS, **user}
 
-    def check_problem(self, c: Any, problem: Problem) -> None:
-        if problem.design is not None:
-            c.fail("transcription.solver", self.name, "[design] couples every stage: use ipopt")
+    def refusal(self, problem: Problem) -> str | None:
+        return "[design] couples every stage: use ipopt" if problem.design is not None else None
 
     def after_build(self, nlp: CollocationNLP) -> None:
         from pmplan.planning.stages import check_stages
@@ -180,18 +190,19 @@ class SqpBackend(SolverBackend):
     steeply with the size: at 50 intervals 14 ms to 2.6 s each. So SQP is slower than
     IPOPT on every shipped problem (6-36x where it converges at 50 intervals) and not
     reliable at their sizes: a run that does not converge is a SolveError with
-    sqpmethod's status, never a result, and IPOPT stays the default.
+    sqpmethod's status, never a result, and "auto" never picks it.
     """
 
     name = "sqp"
     title = "SQP (sqpmethod)"
 
-    def check_problem(self, c: Any, problem: Problem) -> None:
+    def refusal(self, problem: Problem) -> str | None:
         opts = getattr(problem.transcription, "ipopt", {})
         block = not isinstance(opts, dict) or opts.get("convexify", "block-reflect") != "sqpmethod"
         if problem.design is not None and block:
-            c.fail("transcription.solver", self.name, "[design] couples every point's Hessian "
-                   "block (block-reflect would decompose one dense matrix): use ipopt")  # fmt: skip
+            return ("[design] couples every point's Hessian block (block-reflect would "
+                    "decompose one dense matrix): use ipopt")  # fmt: skip
+        return None
 
     def effective_options(self, user: dict[str, Any], verbose: bool = False) -> dict[str, Any]:
         from pmplan.planning.sqp import effective_sqp_options
@@ -229,23 +240,20 @@ class CondensedSqpBackend(SolverBackend):
     #: deformation_l2 it gives IPOPT's optimum of paper_min_deformation, tests/test_condensed.py).
     CONDENSED_TERMS: ClassVar[tuple[str, ...]] = ("force_l2", "jerk_l2", "deformation_l2")
 
-    def check_problem(self, c: Any, problem: Problem) -> None:
-        why = None
+    def refusal(self, problem: Problem) -> str | None:
         if problem.horizon.free:
-            why = "a free duration makes the states nonlinear in the jerks: use ipopt"
-        elif problem.path is not None:
-            why = "a [path] makes the poses nonlinear in the chain: use ipopt"
-        elif problem.design is not None:
-            why = "[design] is not in the condensed map: use ipopt"
-        elif problem.transcription.lifted:
-            why = "lifted = true is not in the condensed map: use lifted = false"
-        else:
-            other = [k for k in problem.objective if k not in self.CONDENSED_TERMS]
-            if other:
-                why = (f"objective term(s) {', '.join(other)} not supported (only "
-                       f"{', '.join(self.CONDENSED_TERMS)}): use ipopt")  # fmt: skip
-        if why is not None:
-            c.fail("transcription.solver", self.name, why)
+            return "a free duration makes the states nonlinear in the jerks: use ipopt"
+        if problem.path is not None:
+            return "a [path] makes the poses nonlinear in the chain: use ipopt"
+        if problem.design is not None:
+            return "[design] is not in the condensed map: use ipopt"
+        if problem.transcription.lifted:
+            return "lifted = true is not in the condensed map: use lifted = false"
+        other = [k for k in problem.objective if k not in self.CONDENSED_TERMS]
+        if other:
+            return (f"objective term(s) {', '.join(other)} not supported (only "
+                    f"{', '.join(self.CONDENSED_TERMS)}): use ipopt")  # fmt: skip
+        return None
 
     def check_options(self, options: dict[str, Any]) -> None:
         from pmplan.planning.condensed import check_condensed_options
@@ -286,11 +294,12 @@ class AutoBackend(SolverBackend):
     as ``stats["fallback"]``). ``stats["backend"]`` names the backend whose run is the
     result. The options table is IPOPT's (checked as such).
 
-    Why (benchmarks/bench_planner.py --sections solve,warm --backends ipopt,condensed;
-    docs/performance.md): on the four fixed-duration force problems at 50 x 3 the
-    condensed SQP is 1-2.5x faster cold and 2-8x faster warm than IPOPT at the same
-    verified optimum (tests/test_condensed.py); IPOPT is the fastest that converges on
-    the others (sqpmethod is 6-58x slower, fatrop's AD Hessian 50 ms an iteration)."""
+    Why (benchmarks/bench_planner.py --sections solve,warm --backends ipopt,auto;
+    docs/performance.md, "The default solver"): on the problems it takes, at 50 x 3, the
+    condensed SQP solves in 0.25-0.79 of IPOPT's time cold and is faster warm on all but
+    prs_min_force, at the same verified optimum (tests/test_condensed.py); IPOPT is the
+    fastest that converges on the others (sqpmethod is 6-58x slower, fatrop's AD Hessian
+    50 ms an iteration)."""
 
     name = "auto"
     title = "auto (condensed SQP, else IPOPT)"
@@ -302,7 +311,7 @@ class AutoBackend(SolverBackend):
         user = getattr(problem.transcription, "ipopt", {})
         if not isinstance(user, dict) or any(k not in self.AUTO_SHARED for k in user):
             return BACKENDS["ipopt"]
-        return cond if _takes(cond, problem) else BACKENDS["ipopt"]
+        return cond if cond.refusal(problem) is None else BACKENDS["ipopt"]
 
     def effective_options(self, user: dict[str, Any], verbose: bool = False) -> dict[str, Any]:
         return effective_ipopt_options(user, verbose)
@@ -329,8 +338,6 @@ class AutoBackend(SolverBackend):
         lam_g0: np.ndarray | None,
         progress: ProgressCallback | None,
     ) -> SolverOutput:
-        import dataclasses
-
         first = self.chosen(nlp.problem)
         out = first.solve(nlp, verbose, x0, lam_x0, lam_g0, progress)
         stats = {**out.stats, "backend": first.name}
@@ -343,21 +350,11 @@ class AutoBackend(SolverBackend):
         return dataclasses.replace(out, stats=stats)
 
 
-def _takes(backend: SolverBackend, problem: Problem) -> bool:
-    """Whether ``backend.check_problem`` accepts ``problem`` (its refusal: False)."""
-
-    class _Refused(Exception):
-        pass
-
-    class _Probe:
-        def fail(self, *args: Any) -> None:
-            raise _Refused
-
-    try:
-        backend.check_problem(_Probe(), problem)
-    except _Refused:
-        return False
-    return True
+def ran_by(stats: dict[str, Any], requested: str) -> tuple[str, str]:
+    """(the title of the backend whose run ``stats`` are: "backend", else ``requested``;
+    auto's fallback as " (after condensed: QP_Failed)", else "")."""
+    title = get_backend(str(stats.get("backend", requested))).title
+    return title, f" (after {stats['fallback']})" if "fallback" in stats else ""
 
 
 #: The solvers by their [transcription] solver name.

@@ -22,7 +22,7 @@ from pmplan.errors import PoseError, SolveError, VerificationError
 from pmplan.model.robot import Robot
 from pmplan.motion.trajectory import Trajectory, motion_columns
 from pmplan.planning import warmstart
-from pmplan.planning.backends import get_backend
+from pmplan.planning.backends import ran_by
 from pmplan.planning.collocation import lagrange_matrix
 from pmplan.planning.limits import LIMITS, DenseSample
 from pmplan.planning.objective import needs_deformation
@@ -283,10 +283,9 @@ def checked_result(
         design={k: float(v) for k, v in zip(keys, raw.design, strict=True)},
     )
     if raise_on_failure and not raw.success:
-        ran = get_backend(str(raw.stats.get("backend", nlp.backend.name)))
-        after = f" (after {raw.stats['fallback']})" if "fallback" in raw.stats else ""
+        title, after = ran_by(raw.stats, nlp.backend.name)
         exc = SolveError(
-            f"{problem.source}: {ran.title} did not succeed{after}: "
+            f"{problem.source}: {title} did not succeed{after}: "
             f"status {raw.status} after "
             f"{raw.iterations} iterations; at its last iterate the largest limit violation "
             f"is {ver.max_limit_violation:.3g} of the limit ({ver.worst_limit}): the problem "
